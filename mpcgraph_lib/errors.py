@@ -1,0 +1,31 @@
+"""Exception types for bad input.
+
+Every error a user can cause (a malformed map, an impossible vessel file, an
+unreachable goal, a bad option) is raised as one of these, with a one-line
+message that names the problem and the offending value.  The command line turns
+them into ``mpcgraph <cmd>: error: ...`` on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+__all__ = ["MpcGraphError", "MapError", "VesselError", "ConfigError", "PlanningError"]
+
+
+class MpcGraphError(ValueError):
+    """Base class of every bad-input error raised by :mod:`mpcgraph_lib`."""
+
+
+class MapError(MpcGraphError):
+    """A map file or map geometry is unusable (format, polygons, free space)."""
+
+
+class VesselError(MpcGraphError):
+    """A vessel file is unusable (missing parameter, wrong unit, bad matrix)."""
+
+
+class ConfigError(MpcGraphError):
+    """An option or setting is out of range (seed, probabilities, runs, SNR, paths)."""
+
+
+class PlanningError(MpcGraphError):
+    """The planning problem has no answer (start in an obstacle, goal unreachable)."""
