@@ -1,0 +1,245 @@
+"""Goal node, Dijkstra cost-to-go and next-node policy, routes and target frames (Sec. III.B).
+
+The goal is a small axis-aligned square around the goal point (the paper replaces the
+goal node by a square about 24 times smaller than the mean node of the route), joined
+to every node it overlaps with eq. (14) costs.  Dijkstra from the goal over the
+undirected overlap graph gives the cost-to-go of every node and the policy ``Po``: the
+next node on a shortest path to the goal, for *every* node, so that a vessel knocked
+into another rectangle simply continues from there (Sec. V.A.2).
+
+Inside node ``n`` the MPC regulates towards the *target frame* of ``n``: origin at the
+reference point ``ref = centre(n ∩ Po[n])`` (the goal point in the goal node), x axis
+pointing to the next reference point along the policy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .errors import PlanningError
+from .graph import NeighborhoodGraph, edge_cost, overlap_pairs
+from .maps import Map
+
+__all__ = ["Policy", "plan", "GOAL_AREA_RATIO"]
+
+#: Mean route-node area divided by the goal-square area (paper Sec. V.A.1: "~24 times smaller").
+GOAL_AREA_RATIO = 24.0
+
+
+@dataclass
+class Policy:
+    """A goal, the policy towards it and the route from a start.
+
+    Node ids ``0 .. n-1`` are the graph's rectangles; id ``n`` (:attr:`goal_id`) is the goal square.
+
+    Attributes
+    ----------
+    rects : (n+1, 4) ndarray
+        Node rectangles ``[xmin, ymin, xmax, ymax]`` in m; the last row is the goal square.
+    goal : (2,) ndarray
+        Goal point in m (world frame).
+    start : (2,) ndarray
+        Start point in m.
+    next_node : (n+1,) int ndarray
+        ``Po``: the next node towards the goal (the goal maps to itself; -1 where the goal
+        cannot be reached).
+    cost_to_go : (n+1,) ndarray
+        Dijkstra distance to the goal node with eq. (14) edge costs (inf where unreachable).
+    ref : (n+1, 2) ndarray
+        Target-frame origin of every node in m: centre of its overlap with ``Po[n]``; the goal
+        point for the goal node (nan where unreachable).
+    heading : (n+1,) ndarray
+        Target-frame heading of every node in rad (world frame, from the x axis): towards the
+        next reference point; for the goal node, the heading of the route's last transition.
+    route : list of int
+        Node ids from the start node to the goal node.
+    goal_side : float
+        Side of the goal square in m.
+    """
+
+    rects: np.ndarray
+    goal: np.ndarray
+    start: np.ndarray
+    next_node: np.ndarray
+    cost_to_go: np.ndarray
+    ref: np.ndarray
+    heading: np.ndarray
+    route: list[int]
+    goal_side: float
+
+    @property
+    def goal_id(self) -> int:
+        """Id of the goal node (the last row of :attr:`rects`)."""
+        return len(self.rects) - 1
+
+    def best_node_containing(self, x: float, y: float) -> int:
+        """The node with the lowest cost-to-go whose rectangle contains ``(x, y)`` (m); -1 if none."""
+        r = self.rects
+        inside = np.flatnonzero((r[:, 0] <= x) & (x <= r[:, 2]) & (r[:, 1] <= y) & (y <= r[:, 3]))
+        if len(inside) == 0:
+            return -1
+        best = inside[np.argmin(self.cost_to_go[inside])]
+        return int(best) if np.isfinite(self.cost_to_go[best]) else -1
+
+    def route_refs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Reference points (k, 2) in m and headings (k,) in rad of the route's nodes."""
+        ids = np.asarray(self.route)
+        return self.ref[ids], self.heading[ids]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``route.json`` document of the design."""
+        g = self.rects[self.goal_id]
+        refs, heads = self.route_refs()
+        return {
+            "start": [float(v) for v in self.start],
+            "goal": [float(v) for v in self.goal],
+            "goal_node": {"id": self.goal_id, "xmin": float(g[0]), "ymin": float(g[1]),
+                          "xmax": float(g[2]), "ymax": float(g[3])},
+            "goal_side": float(self.goal_side),
+            "route": [int(i) for i in self.route],
+            "refs": refs.tolist(),
+            "headings": heads.tolist(),
+            "cost_to_go": {str(i): float(c) for i, c in enumerate(self.cost_to_go) if np.isfinite(c)},
+        }
+
+
+def _goal_square(m: Map | None, graph: NeighborhoodGraph, goal: np.ndarray, side: float) -> np.ndarray:
+    """Goal square of the given side, shrunk (halving) until it is obstacle-free."""
+    import shapely
+
+    for _ in range(30):
+        h = side / 2
+        sq = np.array([goal[0] - h, goal[1] - h, goal[0] + h, goal[1] + h])
+        if m is None or (shapely.covered_by(shapely.box(*sq), m.workspace)
+                         and not shapely.intersects(m.obstacles, shapely.box(*sq))):
+            return sq
+        side /= 2
+    raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) has no obstacle-free square around it")
+
+
+def _solve(graph: NeighborhoodGraph, goal_rect: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Dijkstra from the goal node: (cost_to_go, next_node) over n+1 nodes."""
+    n = graph.n_nodes
+    rects = np.vstack([graph.rects, goal_rect[None, :]])
+    g_pairs = overlap_pairs(rects)
+    g_pairs = g_pairs[g_pairs[:, 1] == n]              # edges to the goal square
+    cost_g, _, _ = edge_cost(rects[g_pairs[:, 0]], rects[g_pairs[:, 1]], gamma)
+    u = np.concatenate([graph.edges[:, 0], g_pairs[:, 0]]).astype(np.int64)
+    v = np.concatenate([graph.edges[:, 1], g_pairs[:, 1]]).astype(np.int64)
+    w = np.concatenate([graph.cost, cost_g])
+    adj = csr_matrix((np.concatenate([w, w]), (np.concatenate([u, v]), np.concatenate([v, u]))), shape=(n + 1, n + 1))
+    dist, pred = dijkstra(adj, directed=True, indices=n, return_predecessors=True)
+    nxt = np.where(pred >= 0, pred, -1).astype(np.int64)
+    nxt[n] = n
+    return dist, nxt
+
+
+def _follow(next_node: np.ndarray, start: int, goal_id: int) -> list[int]:
+    route = [start]
+    while route[-1] != goal_id:
+        route.append(int(next_node[route[-1]]))
+        if len(route) > len(next_node) + 1:  # pragma: no cover - a Dijkstra tree has no cycles
+            raise RuntimeError("policy has a cycle")
+    return route
+
+
+def plan(graph: NeighborhoodGraph, start: Any, goal: Any, m: Map | None = None,
+         goal_side: float | None = None) -> Policy:
+    """Goal node, Dijkstra policy and route from ``start`` to ``goal``.
+
+    Parameters
+    ----------
+    graph : NeighborhoodGraph
+        The sampled graph.
+    start : (2,) array_like
+        Start position ``[x, y]`` in m.
+    goal : (2,) array_like
+        Goal position ``[x, y]`` in m.
+    m : Map, optional
+        The map: checks that start and goal lie in free water and keeps the goal square
+        obstacle-free.
+    goal_side : float, optional
+        Side of the goal square in m.  Default: the square whose area is the mean area of the
+        route's nodes divided by :data:`GOAL_AREA_RATIO` (found by one refinement pass).
+
+    Returns
+    -------
+    Policy
+
+    Raises
+    ------
+    PlanningError
+        Start or goal outside free water or not covered by any node, or the goal not
+        reachable from the start (different graph components).
+    """
+    start = np.asarray(start, dtype=float).reshape(2)
+    goal = np.asarray(goal, dtype=float).reshape(2)
+    for label, p in (("start", start), ("goal", goal)):
+        if not np.all(np.isfinite(p)):
+            raise PlanningError(f"{label} {tuple(p)} is not a finite point")
+        if m is not None:
+            if not m.in_workspace(p[0], p[1]):
+                raise PlanningError(f"{label} ({p[0]:g}, {p[1]:g}) is outside the workspace {m.bounds}")
+            if m.in_obstacle(p[0], p[1]):
+                raise PlanningError(f"{label} ({p[0]:g}, {p[1]:g}) is inside an obstacle")
+    if graph.n_nodes == 0:
+        raise PlanningError("the graph has no nodes")
+    gamma = float(graph.params.get("gamma", 1.0))
+    if len(graph.nodes_containing(*goal)) == 0:
+        raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) is not covered by any rectangle of the graph")
+    if goal_side is not None and not (math.isfinite(goal_side) and goal_side > 0):
+        raise PlanningError(f"goal_side must be a positive number of metres, got {goal_side!r}")
+    side = goal_side if goal_side is not None else math.sqrt(np.mean(graph.areas()) / GOAL_AREA_RATIO)
+    passes = 1 if goal_side is not None else 2
+    for p in range(passes):
+        grect = _goal_square(m, graph, goal, side)
+        dist, nxt = _solve(graph, grect, gamma)
+        rects = np.vstack([graph.rects, grect[None, :]])
+        r = rects
+        inside = np.flatnonzero((r[:, 0] <= start[0]) & (start[0] <= r[:, 2]) & (r[:, 1] <= start[1]) & (start[1] <= r[:, 3]))
+        if len(inside) == 0:
+            raise PlanningError(f"start ({start[0]:g}, {start[1]:g}) is not covered by any rectangle of the graph")
+        s_node = int(inside[np.argmin(dist[inside])])
+        if not np.isfinite(dist[s_node]):
+            raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
+                                f"({start[0]:g}, {start[1]:g}): they lie in different graph components")
+        route = _follow(nxt, s_node, graph.n_nodes)
+        if p + 1 < passes:
+            body = [i for i in route if i != graph.n_nodes]
+            if body:
+                side = math.sqrt(np.mean(graph.areas()[body]) / GOAL_AREA_RATIO)
+    ref, heading = _targets(rects, nxt, goal, route)
+    return Policy(rects=rects, goal=goal, start=start, next_node=nxt, cost_to_go=dist, ref=ref,
+                  heading=heading, route=route, goal_side=float(grect[2] - grect[0]))
+
+
+def _targets(rects: np.ndarray, nxt: np.ndarray, goal: np.ndarray, route: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Reference point and target-frame heading of every node (nan where unreachable)."""
+    n1 = len(rects)
+    gid = n1 - 1
+    ref = np.full((n1, 2), np.nan)
+    ok = nxt >= 0
+    ids = np.flatnonzero(ok)
+    o_lo = np.maximum(rects[ids, :2], rects[nxt[ids], :2])
+    o_hi = np.minimum(rects[ids, 2:], rects[nxt[ids], 2:])
+    ref[ids] = (o_lo + o_hi) / 2
+    ref[gid] = goal
+    heading = np.full(n1, np.nan)
+    d = ref[nxt[ids]] - ref[ids]
+    heading[ids] = np.arctan2(d[:, 1], d[:, 0])
+    # the goal node keeps the direction of arrival along the route
+    if len(route) >= 2:
+        heading[gid] = heading[route[-2]]
+    else:
+        heading[gid] = 0.0
+    # a node whose ref coincides with the next one (degenerate) inherits the next heading
+    same = ids[np.linalg.norm(d, axis=1) < 1e-12]
+    for i in same:
+        heading[i] = heading[nxt[i]] if nxt[i] != i else heading[gid]
+    return ref, heading
