@@ -1,0 +1,40 @@
+# mpcgraph: one entry point.  `make` sets up .venv from environment.lock and rebuilds every
+# figure of the paper; `make test` sets up the same environment and runs the whole suite.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+UV_VERSION := 0.13.8
+STAMP := $(VENV)/.installed
+
+.PHONY: all reproduce fast test test-fast bench lock clean
+
+all: reproduce
+
+$(STAMP): environment.lock pyproject.toml
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
+	$(BIN)/uv pip sync --quiet --python $(BIN)/python --require-hashes environment.lock
+	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps -e .
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+reproduce: $(STAMP)
+	$(BIN)/mpcgraph reproduce
+
+fast: $(STAMP)
+	$(BIN)/mpcgraph reproduce --fast
+
+# the notebooks run in their short mode (MPCGRAPH_FAST=1) under nbval
+test: $(STAMP)
+	MPCGRAPH_FAST=1 MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist loadfile --nbval-lax --nbval-current-env tests notebooks
+
+bench: $(STAMP)
+	$(BIN)/python -m benchmarks
+
+# regenerate the pinned environment (never edit environment.lock by hand)
+lock:
+	$(BIN)/uv pip compile pyproject.toml --extra test --universal --python-version 3.11 --generate-hashes --quiet -o environment.lock
+
+clean:
+	rm -rf $(VENV) .pytest_cache recordings

@@ -1,0 +1,297 @@
+"""The ``mpcgraph`` command: argument parsing and error reporting only.
+
+Every user mistake ends in one line ``mpcgraph <cmd>: error: ...`` on stderr and exit code
+2, never a traceback; a failure of the work itself exits 1; a mission that runs but does not
+reach the goal is a result, not an error (exit 0, ``success: false``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from .errors import ConfigError, MpcGraphError
+
+__all__ = ["main", "build_parser"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line (no usage dump) with exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _point(n: int) -> Callable[[str], tuple[float, ...]]:
+    names = ["X", "Y", "PSI"][:n]
+
+    def parse(text: str) -> tuple[float, ...]:
+        parts = text.split(",")
+        if len(parts) != n:
+            raise argparse.ArgumentTypeError(f"expected {','.join(names)} ({n} numbers), got {text!r}")
+        try:
+            vals = tuple(float(p) for p in parts)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {','.join(names)} numbers, got {text!r}") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise argparse.ArgumentTypeError(f"coordinates must be finite, got {text!r}")
+        return vals
+
+    parse.__name__ = "point"
+    return parse
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def _pos_int(text: str) -> int:
+    v = _nonneg_int(text)
+    if v == 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _prob(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1), got {text!r}") from None
+    if not 0 < v < 1:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1), got {text!r}")
+    return v
+
+
+def _pos_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return v
+
+
+def _print_json(doc: Any) -> None:
+    from .outputs import to_jsonable
+
+    print(json.dumps(to_jsonable(doc), indent=1))
+
+
+def _check_out_file(path: str | None, force: bool) -> Path | None:
+    if path is None:
+        return None
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"--out {path!r} is a folder, expected a file name")
+    if p.exists() and not force:
+        raise ConfigError(f"--out {path!r} already exists; use --force to overwrite")
+    if not p.parent.exists() if str(p.parent) else False:
+        raise ConfigError(f"--out {path!r}: folder {str(p.parent)!r} does not exist")
+    if not os.access(p.parent if str(p.parent) else ".", os.W_OK):
+        raise ConfigError(f"--out {path!r}: folder is not writable")
+    return p
+
+
+# ---------------------------------------------------------------------------------------
+# sub-commands
+
+
+def _cmd_maps(args: argparse.Namespace) -> int:
+    from .maps import builtin_maps, load_map
+
+    for name in builtin_maps():
+        m = load_map(name)
+        x0, y0, x1, y1 = m.bounds
+        print(f"{name:16s} {x1 - x0:g} m x {y1 - y0:g} m, {len(m.obstacles.geoms)} obstacles, "
+              f"free water {m.free.area:.0f} m^2")
+    return 0
+
+
+def _cmd_vessel_show(args: argparse.Namespace) -> int:
+    from .vessels import load_vessel
+
+    v = load_vessel(args.name)
+    if args.json:
+        _print_json(v.to_dict())
+        return 0
+    b = v.bounds
+    print(f"{v.name}: {v.description}")
+    print(f"  mass {v.m:g} kg, I_z {v.I_z:g} kg m^2, x_g {v.x_g:g} m, {v.n_thrusters} thrusters "
+          f"({', '.join(v.thruster_names)})")
+    print(f"  M = {v.M.tolist()}")
+    print(f"  D_linear = {v.D_linear.tolist()}, D_quadratic = {v.D_quadratic.tolist()}")
+    print(f"  T = {v.T.tolist()}")
+    print(f"  bounds: F in [{b.F_min:g}, {b.F_max:g}] N, u in [{b.u_min:g}, {b.u_max:g}] m/s, "
+          f"r in [{b.r_min:g}, {b.r_max:g}] rad/s")
+    return 0
+
+
+def _build_graph_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
+    from .graph import build_graph, config_for_map
+    from .maps import load_map
+
+    m = load_map(args.map)
+    cfg = config_for_map(m, pc=args.pc, alpha=args.alpha)
+    return m, build_graph(m, cfg, seed=args.seed)
+
+
+def _cmd_graph(args: argparse.Namespace) -> int:
+    from .outputs import write_json_atomic
+
+    out = _check_out_file(args.out, args.force)
+    m, g = _build_graph_from_args(args)
+    s = g.stopping
+    print(f"{m.name}: {g.n_nodes} nodes, {len(g.edges)} edges; stopped after {s['failures_in_a_row']} "
+          f"failures in a row (m* = {s['m_required']}), {s['samples']} samples, {s['wall_s']:.3f} s")
+    if out is not None:
+        write_json_atomic(out, g.to_dict())
+        print(f"wrote {out}")
+    return 0
+
+
+def _cmd_route(args: argparse.Namespace) -> int:
+    from .outputs import write_json_atomic
+    from .policy import plan
+
+    out = _check_out_file(args.out, args.force)
+    m, g = _build_graph_from_args(args)
+    pol = plan(g, args.start, args.goal, m)
+    print(f"{m.name}: {g.n_nodes} nodes; route of {len(pol.route)} nodes (goal square {pol.goal_side:.3g} m): "
+          f"{' -> '.join(str(i) for i in pol.route)}; cost {pol.cost_to_go[pol.route[0]]:.4g}")
+    if out is not None:
+        write_json_atomic(out, pol.to_dict())
+        print(f"wrote {out}")
+    return 0
+
+
+def _cmd_terminal(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .scenarios import mpc_weights
+    from .terminal import NoTerminalIngredients, terminal_ingredients
+    from .vessels import load_vessel
+
+    v = load_vessel(args.vessel)
+    Q, R = mpc_weights(v)
+    try:
+        ti = terminal_ingredients(v, Q, R)
+    except NoTerminalIngredients as exc:
+        if args.json:
+            _print_json({"exists": False, "vessel": v.name, "reason": str(exc)})
+        else:
+            print(f"no terminal ingredients: {exc}")
+        return 0
+    if args.json:
+        _print_json({"vessel": v.name, **ti.to_dict()})
+        return 0
+    np.set_printoptions(precision=4, suppress=True, linewidth=120)
+    print(f"{v.name}: terminal ingredients (continuous time, error state [x, y, psi, u, v, r])")
+    print(f"K (F = K x) =\n{ti.K}")
+    print(f"eig(A_K) = {np.round(ti.eig_AK, 4)}")
+    print(f"kappa = {ti.kappa:.4g} 1/s  (< -lambda_max(A_K) = {-np.max(ti.eig_AK.real):.4g})")
+    print(f"P =\n{ti.P}")
+    print(f"alpha_1 = {ti.alpha_1:.4g}, alpha = {ti.alpha:.4g}")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import notebook_paths, run_notebooks
+
+    if not notebook_paths():
+        raise ConfigError("no notebooks found (run from a clone of the repository)")
+    times = run_notebooks(fast=args.fast)
+    print(f"ran {len(times)} notebooks in {sum(t for _, t in times):.0f} s")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def _graph_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--map", required=True, help="built-in map name (see 'mpcgraph maps') or a GeoJSON file")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the graph sampler (default 0)")
+    p.add_argument("--pc", type=_prob, default=None, help="confidence P_c of the stopping rule (13)")
+    p.add_argument("--alpha", type=_prob, default=None, help="coverage fraction alpha of the stopping rule (13)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``mpcgraph`` command."""
+    p = _Parser(prog="mpcgraph", description="MPC-Graph: NMPC over a sparse neighborhood graph for USVs")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+
+    sp = sub.add_parser("maps", help="list the built-in maps")
+    sp.set_defaults(func=_cmd_maps)
+
+    sp = sub.add_parser("vessel", help="vessel models")
+    vsub = sp.add_subparsers(dest="vcmd", required=True, parser_class=_Parser)
+    vs = vsub.add_parser("show", help="print a vessel's parameters")
+    vs.add_argument("name", help="built-in vessel name or a TOML file")
+    vs.add_argument("--json", action="store_true", help="print JSON")
+    vs.set_defaults(func=_cmd_vessel_show)
+
+    sp = sub.add_parser("graph", help="build the sparse neighborhood graph of a map")
+    _graph_options(sp)
+    sp.add_argument("--out", default=None, help="write graph.json here")
+    sp.set_defaults(func=_cmd_graph)
+
+    sp = sub.add_parser("route", help="plan the Dijkstra policy and route from start to goal")
+    _graph_options(sp)
+    sp.add_argument("--start", type=_point(2), required=True, help="start X,Y in m")
+    sp.add_argument("--goal", type=_point(2), required=True, help="goal X,Y in m")
+    sp.add_argument("--out", default=None, help="write route.json here")
+    sp.set_defaults(func=_cmd_route)
+
+    sp = sub.add_parser("terminal", help="LQR terminal cost and region of a vessel")
+    sp.add_argument("--vessel", required=True, help="built-in vessel name or a TOML file")
+    sp.add_argument("--json", action="store_true", help="print JSON")
+    sp.set_defaults(func=_cmd_terminal)
+
+    sp = sub.add_parser("reproduce", help="run the numbered notebooks: every figure and number of the paper")
+    sp.add_argument("--fast", action="store_true", help="short mode (fewer seeds and runs)")
+    sp.set_defaults(func=_cmd_reproduce)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``mpcgraph`` command line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit code: 0 success, 1 failure of the work, 2 bad input.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    prog = f"mpcgraph {args.cmd}"
+    try:
+        return int(args.func(args) or 0)
+    except MpcGraphError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

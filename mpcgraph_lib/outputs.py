@@ -1,0 +1,111 @@
+"""Writing result files safely: every file goes to a temporary name and is renamed into place.
+
+A crash or an interrupt therefore never leaves a half-written file where a good one was.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["write_text_atomic", "write_json_atomic", "prepare_out_dir", "to_jsonable"]
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars and arrays (recursively) to plain JSON types; non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if np.isfinite(f) else None
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and an atomic rename.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Destination file.
+    text : str
+        Content (UTF-8).
+
+    Returns
+    -------
+    pathlib.Path
+        The destination.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def write_json_atomic(path: str | Path, doc: Any) -> Path:
+    """Write a JSON document atomically (see :func:`write_text_atomic`), numpy types converted."""
+    return write_text_atomic(path, json.dumps(to_jsonable(doc), indent=1, allow_nan=False) + "\n")
+
+
+def prepare_out_dir(out: str | Path, marker: str, force: bool = False, resume: bool = False) -> Path:
+    """Check and create an output folder.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The folder.
+    marker : str
+        A file whose presence means the folder already holds results (e.g. ``summary.json``).
+    force : bool, optional
+        Allow overwriting earlier results.
+    resume : bool, optional
+        Earlier results are expected and kept (a resumed study).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    ConfigError
+        ``out`` is an existing file, cannot be created or written, or holds results and
+        neither ``force`` nor ``resume`` is set.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} is a file, not a folder")
+    if (out / marker).exists() and not (force or resume):
+        raise ConfigError(f"--out {str(out)!r} already holds results ({marker}); use --force to overwrite")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {str(out)!r} cannot be created ({exc.strerror})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {str(out)!r} is not writable")
+    return out

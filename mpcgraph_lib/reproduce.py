@@ -1,0 +1,97 @@
+"""Rebuilding the paper: the numbered notebooks, their short mode, and where they write.
+
+Every notebook starts with ``S = notebook_settings()``:
+
+* ``S.fast`` is true when the environment variable ``MPCGRAPH_FAST=1`` is set (the test suite
+  and ``mpcgraph reproduce --fast``): fewer seeds and runs, same code;
+* ``S.figures`` is the folder for figures (``MPCGRAPH_FIGURES``, default ``figures/`` of the
+  repository);
+* ``S.recordings`` is the folder for Rerun recordings (``MPCGRAPH_RECORDINGS``, default
+  ``recordings/``, ignored by git).
+
+:func:`run_notebooks` executes the notebooks in order (``mpcgraph reproduce``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["NotebookSettings", "notebook_settings", "repository_root", "run_notebooks", "notebook_paths"]
+
+
+@dataclass(frozen=True)
+class NotebookSettings:
+    """Settings every notebook reads.
+
+    Attributes
+    ----------
+    fast : bool
+        Short mode (tests, ``--fast``).
+    figures : pathlib.Path
+        Folder the figures are written to (created).
+    recordings : pathlib.Path
+        Folder the ``.rrd`` recordings are written to (created).
+    """
+
+    fast: bool
+    figures: Path
+    recordings: Path
+
+
+def repository_root() -> Path:
+    """The repository folder (the parent of the package in an editable install), else the cwd."""
+    here = Path(__file__).resolve().parent.parent
+    return here if (here / "notebooks").is_dir() else Path.cwd()
+
+
+def notebook_settings() -> NotebookSettings:
+    """Read ``MPCGRAPH_FAST``, ``MPCGRAPH_FIGURES`` and ``MPCGRAPH_RECORDINGS``; create the folders."""
+    root = repository_root()
+    fast = os.environ.get("MPCGRAPH_FAST", "0") not in ("", "0", "false", "False")
+    figures = Path(os.environ.get("MPCGRAPH_FIGURES", root / "figures"))
+    recordings = Path(os.environ.get("MPCGRAPH_RECORDINGS", root / "recordings"))
+    figures.mkdir(parents=True, exist_ok=True)
+    recordings.mkdir(parents=True, exist_ok=True)
+    return NotebookSettings(fast=fast, figures=figures, recordings=recordings)
+
+
+def notebook_paths() -> list[Path]:
+    """The numbered notebooks ``notebooks/NN_*.ipynb`` in order."""
+    return sorted((repository_root() / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+
+
+def run_notebooks(fast: bool = False, timeout: int = 3600) -> list[tuple[str, float]]:
+    """Execute the numbered notebooks in order, in place (outputs kept), and return their wall times.
+
+    Parameters
+    ----------
+    fast : bool, optional
+        Run the short mode (``MPCGRAPH_FAST=1``).
+    timeout : int, optional
+        Per-cell timeout in s.
+
+    Returns
+    -------
+    list of (str, float)
+        Notebook name and wall time in s.
+    """
+    import nbformat
+    from nbclient import NotebookClient
+
+    from .outputs import write_text_atomic
+
+    os.environ["MPCGRAPH_FAST"] = "1" if fast else "0"
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    times = []
+    for path in notebook_paths():
+        t0 = time.perf_counter()
+        nb = nbformat.read(path, as_version=4)
+        NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}).execute()
+        if not fast:
+            write_text_atomic(path, nbformat.writes(nb))
+        times.append((path.name, time.perf_counter() - t0))
+        print(f"{path.name}: {times[-1][1]:.1f} s", flush=True)
+    return times

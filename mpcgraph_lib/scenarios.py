@@ -1,0 +1,134 @@
+"""The paper's two scenarios as data: map, vessel, start, goal, graph seed and MPC settings.
+
+``fully-actuated``
+    Sec. V.A: CyberShip II with four thrusters on the four-obstacle arena.
+``differential``
+    Sec. V.B: the differential-thrust USV in Pearl Harbor (1:50 model scale).
+
+A scenario is one frozen dataclass; :func:`get_scenario` returns it by name and
+:func:`custom_scenario` builds one for a user's map and vessel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigError
+from .mpc import MPCConfig
+from .vessels import Vessel
+
+__all__ = ["Scenario", "SCENARIOS", "get_scenario", "custom_scenario", "mpc_weights"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines a mission.
+
+    Attributes
+    ----------
+    name : str
+        Scenario name.
+    map : str
+        Built-in map name or GeoJSON path.
+    vessel : str
+        Built-in vessel name or TOML path.
+    start : tuple of float
+        Initial pose ``(x, y, psi)`` in m, m, rad; the vessel starts at rest.
+    goal : tuple of float
+        Goal point ``(x, y)`` in m.
+    graph_seed : int
+        Seed of the graph sampler (one graph for all runs of a study).
+    graph : dict
+        Overrides of :class:`~mpcgraph_lib.graph.GraphConfig` fields.
+    mpc : MPCConfig
+        NMPC settings.
+    t_max : float
+        Time limit of a mission in s (timeout).
+    plant_substeps : int
+        RK4 sub-steps of the plant per control interval.
+    saturation : float
+        Thruster saturation of the noisy runs in N (paper: 25 N).
+    description : str
+        Free text.
+    """
+
+    name: str
+    map: str
+    vessel: str
+    start: tuple[float, float, float]
+    goal: tuple[float, float]
+    graph_seed: int = 0
+    graph: dict[str, Any] = field(default_factory=dict)
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+    t_max: float = 200.0
+    plant_substeps: int = 10
+    saturation: float = 25.0
+    description: str = ""
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "fully-actuated": Scenario(
+        name="fully-actuated",
+        map="four-obstacles",
+        vessel="fully-actuated",
+        start=(3.0, 3.0, float(np.pi / 4)),
+        goal=(37.0, 37.0),
+        graph_seed=5,
+        mpc=MPCConfig(horizon=20, dt=0.1, Q=(1.0, 1.0, 1.0, 0.1, 0.1, 0.1), terminal="lqr"),
+        t_max=150.0,
+        description="Paper Sec. V.A: fully actuated CyberShip II (4 thrusters) on the four-obstacle arena",
+    ),
+    "differential": Scenario(
+        name="differential",
+        map="pearl-harbor",
+        vessel="differential",
+        start=(118.0, 12.0, float(np.pi / 2)),
+        goal=(170.0, 100.0),
+        graph_seed=4,
+        mpc=MPCConfig(horizon=30, dt=0.1, Q=(1.0, 1.0, 0.5, 0.1, 0.1, 0.1), terminal="scaled-q",
+                      terminal_scale=10.0, terminal_set=False),
+        t_max=400.0,
+        description="Paper Sec. V.B: differential-thrust USV (2 stern thrusters) in Pearl Harbor at 1:50",
+    ),
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """The built-in scenario ``name`` (``"fully-actuated"`` or ``"differential"``)."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ConfigError(f"unknown scenario {name!r} (choose from {', '.join(SCENARIOS)})") from None
+
+
+def custom_scenario(map_name: str, vessel_name: str, start: tuple[float, float, float],
+                    goal: tuple[float, float], **overrides: Any) -> Scenario:
+    """A scenario for a user's map and vessel with default settings.
+
+    Parameters
+    ----------
+    map_name : str
+        Built-in map name or GeoJSON path.
+    vessel_name : str
+        Built-in vessel name or TOML path.
+    start : (3,) tuple
+        Initial pose ``(x, y, psi)`` in m, m, rad.
+    goal : (2,) tuple
+        Goal point ``(x, y)`` in m.
+    **overrides
+        Any other :class:`Scenario` field.
+
+    Returns
+    -------
+    Scenario
+    """
+    base = Scenario(name="custom", map=map_name, vessel=vessel_name, start=tuple(start), goal=tuple(goal))
+    return replace(base, **overrides)
+
+
+def mpc_weights(vessel: Vessel, config: MPCConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal ``(Q, R)`` of the NMPC stage cost for ``vessel`` (defaults of :class:`MPCConfig`)."""
+    return (config or MPCConfig()).weights(vessel)

@@ -1,0 +1,340 @@
+"""The closed loop: plant, actuator noise and saturation, node switching, recovery, outcome (spec 5.5-5.6).
+
+Every ``dt`` the NMPC of the current node computes thruster forces; they are held over the
+interval (zero-order hold) while the plant, the same Fossen model, is integrated with
+``plant_substeps`` RK4 steps.  In a noisy run the applied force is
+``sat(F_cmd + w, +-saturation)`` with white Gaussian ``w`` whose power is the measured signal
+power of ``F_cmd`` divided by the SNR (MATLAB ``awgn(..., 'measured')``), unknown to the MPC.
+
+Switching (sequential composition): as soon as the vessel is inside ``Po[current]`` it
+switches to that node.  Recovery (Sec. V.A.2): if the vessel is outside its current node, it
+continues from the node with the lowest cost-to-go that contains it, with the same policy.
+Outcome: ``goal`` when in the goal node within ``goal_side / 2`` of the goal point;
+``collision`` when the position is in an obstacle; ``left_workspace``; ``timeout`` after
+``t_max``; ``solver`` when the MPC fails for a whole horizon and no plan is left.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigError
+from .graph import NeighborhoodGraph, build_graph, config_for_map
+from .maps import Map, load_map
+from .mpc import NodeMPC
+from .policy import Policy, plan
+from .scenarios import Scenario
+from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
+from .vessels import CASADI, Vessel, load_vessel, rk4_step, state_derivative
+
+__all__ = ["Mission", "Run", "ActuatorNoise", "prepare", "run_mission", "violations", "OUTCOMES"]
+
+#: Possible values of :attr:`Run.reason`.
+OUTCOMES = ("goal", "collision", "left_workspace", "timeout", "solver")
+
+
+@dataclass
+class Mission:
+    """A prepared scenario: map, vessel, graph, policy, terminal ingredients and the NMPC.
+
+    Built once by :func:`prepare` and shared by every run of a study ("same map with the
+    same nodes").
+
+    Attributes
+    ----------
+    scenario : Scenario
+    map : Map
+    vessel : Vessel
+    graph : NeighborhoodGraph
+    policy : Policy
+    terminal : TerminalIngredients or None
+        ``None`` when the vessel has none (not stabilizable).
+    terminal_reason : str
+        Why there are no terminal ingredients (empty when there are).
+    mpc : NodeMPC
+    """
+
+    scenario: Scenario
+    map: Map
+    vessel: Vessel
+    graph: NeighborhoodGraph
+    policy: Policy
+    terminal: TerminalIngredients | None
+    terminal_reason: str
+    mpc: NodeMPC
+    _plant: Any = field(default=None, repr=False)
+
+    @property
+    def goal_tolerance(self) -> float:
+        """Success radius around the goal point in m (half the goal square's side)."""
+        return 0.5 * self.policy.goal_side
+
+    def plant_step(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """Integrate the plant over one control interval under constant thrust ``F`` (N)."""
+        if self._plant is None:
+            import casadi as ca
+
+            xs = ca.SX.sym("x", 6)
+            Fs = ca.SX.sym("F", self.vessel.n_thrusters)
+            f = lambda a, b: state_derivative(self.vessel, a, b, CASADI)  # noqa: E731
+            self._plant = ca.Function("plant", [xs, Fs], [rk4_step(f, xs, Fs, self.scenario.mpc.dt,
+                                                                    self.scenario.plant_substeps)])
+        return np.array(self._plant(x, F)).ravel()
+
+
+@dataclass(frozen=True)
+class ActuatorNoise:
+    """Additive white thrust noise at a given SNR, then saturation (spec 3.6).
+
+    Attributes
+    ----------
+    snr : float
+        Signal-to-noise ratio (linear power ratio, or dB if ``snr_db``).
+    saturation : float
+        Applied forces are clipped to ``[-saturation, saturation]`` N.
+    snr_db : bool
+        Read ``snr`` in dB (MATLAB ``awgn`` convention).
+    """
+
+    snr: float
+    saturation: float = 25.0
+    snr_db: bool = False
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.snr, (int, float)) and math.isfinite(self.snr)) or (not self.snr_db and self.snr <= 0):
+            raise ConfigError(f"snr must be a positive finite number, got {self.snr!r}")
+        if not (math.isfinite(self.saturation) and self.saturation > 0):
+            raise ConfigError(f"saturation must be a positive number of newtons, got {self.saturation!r}")
+
+    @property
+    def snr_linear(self) -> float:
+        """The SNR as a linear power ratio."""
+        return 10 ** (self.snr / 10) if self.snr_db else float(self.snr)
+
+    def apply(self, F_cmd: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Applied forces ``sat(F_cmd + w)`` in N, ``w ~ N(0, mean(F_cmd^2) / SNR)``."""
+        sigma = math.sqrt(float(np.mean(F_cmd ** 2)) / self.snr_linear)
+        w = rng.standard_normal(F_cmd.shape) * sigma
+        return np.clip(F_cmd + w, -self.saturation, self.saturation)
+
+
+@dataclass
+class Run:
+    """One closed-loop mission.
+
+    Row ``k`` of the state arrays is the state at ``t_k = k dt``; row ``k`` of the input arrays
+    is held over ``[t_k, t_k + dt)`` (there are ``steps`` inputs and ``steps + 1`` states).
+
+    Attributes
+    ----------
+    t : (K+1,) ndarray
+        Times in s.
+    X : (K+1, 6) ndarray
+        States ``[x, y, psi, u, v, r]`` in m, m, rad, m/s, m/s, rad/s.
+    node : (K+1,) int ndarray
+        Node active at ``t_k`` (after switching); the goal node is ``policy.goal_id``.
+    F_cmd : (K, m) ndarray
+        Thruster forces computed by the MPC in N.
+    F_applied : (K, m) ndarray
+        Forces applied to the plant in N (``F_cmd`` in a noise-free run).
+    solve_ms : (K,) ndarray
+        MPC solve time per step in ms.
+    mpc_ok : (K,) bool ndarray
+        Whether the solve succeeded (else the shifted previous plan was applied).
+    slack : (K,) ndarray
+        Largest softened-constraint slack of each plan.
+    prediction : (K, N+1, 2) ndarray or None
+        Predicted positions of each plan in m.
+    success : bool
+    reason : str
+        One of :data:`OUTCOMES`.
+    recoveries : int
+        Times the vessel was found outside its node and continued from another node.
+    outside_steps : int
+        Steps spent outside every node (kept on the last node; soft constraints pull back).
+    seed : int
+    snr : float or None
+    """
+
+    t: np.ndarray
+    X: np.ndarray
+    node: np.ndarray
+    F_cmd: np.ndarray
+    F_applied: np.ndarray
+    solve_ms: np.ndarray
+    mpc_ok: np.ndarray
+    slack: np.ndarray
+    prediction: np.ndarray | None
+    success: bool
+    reason: str
+    recoveries: int
+    outside_steps: int
+    seed: int
+    snr: float | None
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps."""
+        return int(len(self.F_cmd))
+
+    @property
+    def sim_time(self) -> float:
+        """Simulated time in s."""
+        return float(self.t[-1])
+
+
+def prepare(scenario: Scenario) -> Mission:
+    """Build the map, vessel, graph, policy, terminal ingredients and NMPC of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    Mission
+
+    Raises
+    ------
+    MpcGraphError
+        Bad map, vessel, settings, or an impossible start/goal.
+    """
+    m = load_map(scenario.map)
+    v = load_vessel(scenario.vessel)
+    g = build_graph(m, config_for_map(m, **scenario.graph), seed=scenario.graph_seed)
+    sx, sy, spsi = scenario.start
+    pol = plan(g, (sx, sy), scenario.goal, m)
+    Q, R = scenario.mpc.weights(v)
+    term: TerminalIngredients | None = None
+    reason = ""
+    if scenario.mpc.terminal == "lqr":
+        try:
+            term = terminal_ingredients(v, Q, R)
+        except NoTerminalIngredients as exc:
+            reason = str(exc)
+    else:
+        reason = "terminal = 'scaled-q' in the MPC configuration"
+    mpc = NodeMPC(v, scenario.mpc, term)
+    return Mission(scenario=scenario, map=m, vessel=v, graph=g, policy=pol, terminal=term,
+                   terminal_reason=reason, mpc=mpc)
+
+
+def _inside(rect: np.ndarray, x: float, y: float, tol: float = 0.0) -> bool:
+    return rect[0] - tol <= x <= rect[2] + tol and rect[1] - tol <= y <= rect[3] + tol
+
+
+def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = None,
+                record_predictions: bool = True) -> Run:
+    """Simulate one mission in closed loop.
+
+    Parameters
+    ----------
+    mission : Mission
+        From :func:`prepare`.
+    seed : int, optional
+        Seed of the actuator noise (unused without noise).
+    noise : ActuatorNoise, optional
+        Thrust noise and saturation; ``None`` for a nominal run.
+    record_predictions : bool, optional
+        Keep the predicted positions of every plan (for figures and recordings).
+
+    Returns
+    -------
+    Run
+    """
+    sc, pol, mpc = mission.scenario, mission.policy, mission.mpc
+    rng = np.random.default_rng(seed)
+    dt = sc.mpc.dt
+    k_max = int(math.ceil(sc.t_max / dt))
+    x = np.array([sc.start[0], sc.start[1], sc.start[2], 0.0, 0.0, 0.0])
+    node = pol.route[0]
+    goal_id = pol.goal_id
+    rects, nxt = pol.rects, pol.next_node
+    tol = mission.goal_tolerance
+    mpc.reset()
+    X, nodes, Fc, Fa, sms, oks, slk, preds = [x.copy()], [], [], [], [], [], [], []
+    recoveries = outside = fails_in_row = 0
+    reason = "timeout"
+    for k in range(k_max + 1):
+        # invariant: len(X) == k + 1 == len(Fc) + 1; every iteration appends one node
+        px, py = float(x[0]), float(x[1])
+        nodes.append(node)
+        if not np.all(np.isfinite(x)):
+            reason = "solver"
+            break
+        if mission.map.in_obstacle(px, py):
+            reason = "collision"
+            break
+        if not mission.map.in_workspace(px, py):
+            reason = "left_workspace"
+            break
+        while node != goal_id and _inside(rects[nxt[node]], px, py):
+            node = int(nxt[node])
+        if not _inside(rects[node], px, py):
+            best = pol.best_node_containing(px, py)
+            if best >= 0:
+                node = best
+                recoveries += 1
+                while node != goal_id and _inside(rects[nxt[node]], px, py):
+                    node = int(nxt[node])
+            else:
+                outside += 1
+        nodes[-1] = node
+        if node == goal_id and math.hypot(px - pol.goal[0], py - pol.goal[1]) <= tol:
+            reason = "goal"
+            break
+        if k == k_max:
+            break
+        res = mpc.solve(x, rects[node], pol.ref[node], float(pol.heading[node]), goal_node=node == goal_id)
+        if res.success:
+            F, fails_in_row = res.F, 0
+        else:
+            fails_in_row += 1
+            if fails_in_row > sc.mpc.horizon:
+                reason = "solver"
+                break
+            F = mpc.fallback(x)
+        Fap = noise.apply(F, rng) if noise is not None else F
+        Fc.append(F.copy())
+        Fa.append(Fap)
+        sms.append(res.solve_s * 1e3)
+        oks.append(res.success)
+        slk.append(res.slack_max)
+        if record_predictions:
+            preds.append(res.X[:, :2].copy())
+        x = mission.plant_step(x, Fap)
+        X.append(x.copy())
+    m_thr = mission.vessel.n_thrusters
+    n_in = len(Fc)
+    return Run(t=np.arange(n_in + 1) * dt, X=np.array(X), node=np.array(nodes, dtype=np.int64),
+               F_cmd=np.array(Fc).reshape(n_in, m_thr), F_applied=np.array(Fa).reshape(n_in, m_thr),
+               solve_ms=np.array(sms), mpc_ok=np.array(oks, dtype=bool), slack=np.array(slk),
+               prediction=np.array(preds) if record_predictions and preds else None,
+               success=reason == "goal", reason=reason, recoveries=recoveries, outside_steps=outside,
+               seed=int(seed), snr=None if noise is None else float(noise.snr))
+
+
+def violations(run: Run, mission: Mission, tol: float = 1e-4) -> dict[str, int]:
+    """Count constraint violations along a run.
+
+    ``rect``: steps whose next position leaves the node the MPC planned for (20a); ``u`` and
+    ``r``: logged states outside the surge and yaw-rate bounds (20b-c); ``F``: commanded forces
+    outside the thrust bounds (20d).  ``tol`` is in the constraint's own unit (m, m/s, rad/s, N).
+
+    Returns
+    -------
+    dict
+        ``{"rect": int, "u": int, "r": int, "F": int}``
+    """
+    b = mission.vessel.bounds
+    rects = mission.policy.rects
+    n = run.steps
+    rect = sum(0 if _inside(rects[run.node[k]], run.X[k + 1, 0], run.X[k + 1, 1], tol) else 1 for k in range(n))
+    u = int(np.sum((run.X[:, 3] < b.u_min - tol) | (run.X[:, 3] > b.u_max + tol)))
+    r = int(np.sum((run.X[:, 5] < b.r_min - tol) | (run.X[:, 5] > b.r_max + tol)))
+    F = int(np.sum(np.any((run.F_cmd < b.F_min - tol) | (run.F_cmd > b.F_max + tol), axis=1)))
+    return {"rect": int(rect), "u": u, "r": r, "F": F}

@@ -1,0 +1,243 @@
+"""Terminal ingredients of the quasi-infinite-horizon NMPC (Chen & Allgöwer 1998; paper eqs. 7-12).
+
+For the error state ``x~ = [x_e, y_e, psi_e, u, v, r]`` in the target frame (position and
+heading error in m, m, rad; body velocities in m/s, m/s, rad/s), the vessel at rest is an
+equilibrium.  With its continuous-time Jacobian linearisation ``(A, B)``:
+
+* ``K`` from :func:`control.lqr` (continuous, as the Chen–Allgöwer construction is), in
+  the convention ``F = K x~`` so that ``A_K = A + B K`` is Hurwitz;
+* ``kappa`` in ``[0, -lambda_max(A_K))`` (9), here ``kappa_frac * (-lambda_max)``;
+* ``P`` from the Lyapunov equation (8),
+  ``(A_K + kappa I)^T P + P (A_K + kappa I) = -(Q + K^T R K)``, with :func:`control.lyap`;
+* ``alpha_1``: the largest level with ``K x~`` inside the thrust bounds and ``u, r`` inside
+  their bounds on all of ``Omega = {x~ : x~^T P x~ <= alpha}`` (10) (closed form for an
+  ellipsoid and a half-space: ``alpha <= b^2 / (c^T P^{-1} c)``);
+* ``alpha``: the largest level ``<= alpha_1`` on which
+  ``x~^T P phi(x~) <= kappa x~^T P x~`` with ``phi(x~) = f(x~, K x~) - A_K x~`` (12), found by
+  bisection over a deterministic sample of ``Omega`` (``n_directions`` unit directions on
+  ``n_shells`` ellipsoidal shells), then shrunk by ``safety`` so the condition holds with a
+  margin on points the sample did not see.
+
+A vessel whose linearisation fails the PBH test for an eigenvalue with non-negative real part
+(the differential-thrust USV: rank [A - 0 I, B] = 5 < 6) has no such ingredients:
+:func:`terminal_ingredients` raises :class:`NoTerminalIngredients`, as the paper reports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import MpcGraphError
+from .vessels import Vessel, state_derivative
+
+__all__ = ["TerminalIngredients", "NoTerminalIngredients", "terminal_ingredients", "linearize",
+           "pbh_uncontrollable_modes", "is_stabilizable", "is_controllable"]
+
+
+class NoTerminalIngredients(MpcGraphError):
+    """The linearisation at rest is not stabilizable, so no LQR terminal cost or region exists."""
+
+
+@dataclass(frozen=True)
+class TerminalIngredients:
+    """Terminal cost and region of the quasi-infinite-horizon NMPC.
+
+    Attributes
+    ----------
+    A : (6, 6) ndarray
+        Continuous-time state Jacobian at rest (1/s).
+    B : (6, m) ndarray
+        Input Jacobian at rest (state units per N s).
+    Q : (6, 6) ndarray
+        Stage state weight.
+    R : (m, m) ndarray
+        Stage input weight (1/N^2).
+    K : (m, 6) ndarray
+        Terminal feedback ``F = K x~`` (N per state unit).
+    eig_AK : (6,) complex ndarray
+        Eigenvalues of ``A + B K`` (1/s).
+    kappa : float
+        Decay margin of (8)-(9) in 1/s.
+    P : (6, 6) ndarray
+        Terminal weight, solution of the Lyapunov equation (8).
+    alpha_1 : float
+        Largest level on which the linear feedback respects input and state bounds.
+    alpha : float
+        Terminal region level of (10): ``Omega_alpha = {x~ : x~^T P x~ <= alpha}``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    K: np.ndarray
+    eig_AK: np.ndarray
+    kappa: float
+    P: np.ndarray
+    alpha_1: float
+    alpha: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``terminal --json`` document of the design."""
+        return {
+            "exists": True,
+            "time_domain": "continuous",
+            "state_order": ["x", "y", "psi", "u", "v", "r"],
+            "frame": "target frame (error state), vessel at rest",
+            "A": self.A.tolist(), "B": self.B.tolist(), "Q": self.Q.tolist(), "R": self.R.tolist(),
+            "K": self.K.tolist(), "convention": "F = K x, A_K = A + B K",
+            "eig_AK": [[float(e.real), float(e.imag)] for e in self.eig_AK],
+            "kappa": self.kappa, "P": self.P.tolist(), "alpha_1": self.alpha_1, "alpha": self.alpha,
+        }
+
+
+def linearize(vessel: Vessel) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time Jacobians ``(A, B)`` of the vessel at rest (state 0, thrust 0).
+
+    The error dynamics in a fixed target frame have the same form as the world-frame model
+    (the heading error replaces the heading), so this is also the target-frame linearisation.
+
+    Parameters
+    ----------
+    vessel : Vessel
+
+    Returns
+    -------
+    A : (6, 6) ndarray
+    B : (6, m) ndarray
+    """
+    import casadi as ca
+
+    from .vessels import CASADI
+
+    x = ca.SX.sym("x", 6)
+    F = ca.SX.sym("F", vessel.n_thrusters)
+    f = state_derivative(vessel, x, F, CASADI)
+    jac = ca.Function("linearization", [x, F], [ca.jacobian(f, x), ca.jacobian(f, F)])
+    A, B = jac(np.zeros(6), np.zeros(vessel.n_thrusters))
+    return np.array(A), np.array(B)
+
+
+def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) -> list[complex]:
+    """Eigenvalues of ``A`` at which the PBH rank test fails: rank [A - lambda I, B] < n."""
+    n = A.shape[0]
+    bad = []
+    for lam in np.linalg.eigvals(A):
+        M = np.hstack([A - lam * np.eye(n), B])
+        s = np.linalg.svd(M, compute_uv=False)
+        if s[-1] < tol * max(1.0, s[0]):
+            bad.append(complex(lam))
+    return bad
+
+
+def is_controllable(A: np.ndarray, B: np.ndarray) -> bool:
+    """Whether ``(A, B)`` is controllable (PBH test at every eigenvalue)."""
+    return not pbh_uncontrollable_modes(A, B)
+
+
+def is_stabilizable(A: np.ndarray, B: np.ndarray) -> bool:
+    """Whether every uncontrollable mode of ``(A, B)`` is strictly stable (continuous time)."""
+    return all(lam.real < -1e-9 for lam in pbh_uncontrollable_modes(A, B))
+
+
+def _alpha_1(P: np.ndarray, K: np.ndarray, vessel: Vessel) -> float:
+    b = vessel.bounds
+    Pinv = np.linalg.inv(P)
+    rows = [(K[j], min(-b.F_min, b.F_max)) for j in range(K.shape[0])]
+    e = np.eye(6)
+    rows += [(e[3], min(-b.u_min, b.u_max)), (e[5], min(-b.r_min, b.r_max))]
+    return float(min(lim ** 2 / (c @ Pinv @ c) for c, lim in rows))
+
+
+def _ellipsoid_samples(P: np.ndarray, n_dir: int, n_shells: int, seed: int) -> np.ndarray:
+    """Points ``z / sqrt(z^T P z)`` on the unit P-ellipsoid times shell radii in (0, 1]."""
+    rng = np.random.default_rng(seed)
+    z = rng.standard_normal((n_dir, P.shape[0]))
+    z /= np.sqrt(np.einsum("ij,jk,ik->i", z, P, z))[:, None]      # on x^T P x = 1
+    radii = np.linspace(1.0 / n_shells, 1.0, n_shells)
+    return (radii[:, None, None] * z[None, :, :]).reshape(-1, P.shape[0])
+
+
+def ca_condition(vessel: Vessel, K: np.ndarray, A_K: np.ndarray, P: np.ndarray, kappa: float,
+                 x: np.ndarray) -> np.ndarray:
+    """Left minus right side of the Chen–Allgöwer condition at points ``x`` (n, 6).
+
+    Returns ``x^T P phi(x) - kappa x^T P x`` with ``phi(x) = f(x, K x) - A_K x``; the condition
+    holds where the value is ``<= 0``.
+    """
+    F = x @ K.T
+    phi = state_derivative(vessel, x, F) - x @ A_K.T
+    return np.einsum("ij,jk,ik->i", x, P, phi) - kappa * np.einsum("ij,jk,ik->i", x, P, x)
+
+
+def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5,
+                         n_directions: int = 4000, n_shells: int = 25, safety: float = 0.9,
+                         seed: int = 0) -> TerminalIngredients:
+    """LQR gain, Lyapunov terminal weight and terminal region of a vessel.
+
+    Parameters
+    ----------
+    vessel : Vessel
+    Q : (6,) or (6, 6) array_like
+        Stage weight of the error state ``[x_e, y_e, psi_e, u, v, r]`` (diagonal if 1-D).
+    R : (m,) or (m, m) array_like
+        Stage weight of the thruster forces in 1/N^2 (diagonal if 1-D).
+    kappa_frac : float, optional
+        ``kappa = kappa_frac * (-lambda_max(A_K))``, in (0, 1) so that (9) holds.
+    n_directions, n_shells : int, optional
+        Density of the sample of ``Omega_alpha`` used for condition (12).
+    safety : float, optional
+        The reported ``alpha`` is ``safety`` times the largest sampled level that passes.
+    seed : int, optional
+        Seed of the direction sample.
+
+    Returns
+    -------
+    TerminalIngredients
+
+    Raises
+    ------
+    NoTerminalIngredients
+        If the linearisation at rest is not stabilizable.
+    """
+    import control
+
+    Q = np.diag(Q) if np.ndim(Q) == 1 else np.asarray(Q, dtype=float)
+    R = np.diag(R) if np.ndim(R) == 1 else np.asarray(R, dtype=float)
+    if not 0 < kappa_frac < 1:
+        raise MpcGraphError(f"kappa_frac must lie in (0, 1) so that kappa < -lambda_max(A_K), got {kappa_frac!r}")
+    A, B = linearize(vessel)
+    bad = [lam for lam in pbh_uncontrollable_modes(A, B) if lam.real >= -1e-9]
+    if bad:
+        raise NoTerminalIngredients(
+            f"vessel {vessel.name!r}: linearisation at rest is not stabilizable "
+            f"(PBH rank test fails at eigenvalue {bad[0].real:.3g}{bad[0].imag:+.3g}j), "
+            "so no LQR terminal cost or terminal region exists")
+    K_lqr, _, _ = control.lqr(A, B, Q, R)
+    K = -np.asarray(K_lqr)
+    A_K = A + B @ K
+    eig = np.linalg.eigvals(A_K)
+    lam_max = float(np.max(eig.real))
+    kappa = kappa_frac * (-lam_max)
+    Qs = Q + K.T @ R @ K
+    Qs = 0.5 * (Qs + Qs.T)
+    P = np.asarray(control.lyap((A_K + kappa * np.eye(6)).T, Qs))
+    P = 0.5 * (P + P.T)
+    a1 = _alpha_1(P, K, vessel)
+    unit = _ellipsoid_samples(P, n_directions, n_shells, seed)   # x^T P x in (0, 1]
+
+    def ok(level: float) -> bool:
+        return bool(np.all(ca_condition(vessel, K, A_K, P, kappa, np.sqrt(level) * unit) <= 0.0))
+
+    if ok(a1):
+        alpha = a1
+    else:
+        lo, hi = 0.0, a1
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        alpha = safety * lo
+    return TerminalIngredients(A=A, B=B, Q=Q, R=R, K=K, eig_AK=eig, kappa=kappa, P=P, alpha_1=a1, alpha=alpha)
