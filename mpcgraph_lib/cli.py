@@ -206,6 +206,59 @@ def _cmd_terminal(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scenario_from_args(args: argparse.Namespace) -> Any:
+    from .scenarios import custom_scenario, get_scenario
+
+    if args.scenario is not None:
+        if any(getattr(args, k) is not None for k in ("map", "vessel", "start", "goal")):
+            raise ConfigError("give either --scenario or --map/--vessel/--start/--goal, not both")
+        return get_scenario(args.scenario)
+    missing = [f"--{k}" for k in ("map", "vessel", "start", "goal") if getattr(args, k) is None]
+    if missing:
+        raise ConfigError(f"without --scenario, {', '.join(missing)} must be given")
+    return custom_scenario(args.map, args.vessel, args.start, args.goal)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .outputs import prepare_out_dir, write_run
+    from .simulate import ActuatorNoise, prepare, run_mission
+
+    sc = _scenario_from_args(args)
+    noise = ActuatorNoise(args.snr, sc.saturation, snr_db=args.snr_db) if args.snr is not None else None
+    out = prepare_out_dir(args.out or Path("runs") / f"{sc.name}-seed{args.seed}", "summary.json", force=args.force)
+    mission = prepare(sc)
+    print(f"{sc.name}: {mission.graph.n_nodes} nodes, route of {len(mission.policy.route)} nodes; "
+          f"NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}", flush=True)
+    run = run_mission(mission, seed=args.seed, noise=noise)
+    s = write_run(run, mission, out, rrd=not args.no_rrd)
+    ms = s["mpc"]["solve_ms"]
+    print(f"{'reached the goal' if s['success'] else 'FAILED: ' + s['reason']} after {s['sim_time_s']:.1f} s "
+          f"({s['steps']} steps, {s['recoveries']} recoveries); NMPC solve median {ms['median']:.2f} ms, "
+          f"p90 {ms['p90']:.2f} ms, max {ms['max']:.2f} ms; violations {s['violations']}")
+    print(f"wrote {out}/summary.json, trajectory.csv, graph.json, route.json{'' if args.no_rrd else ', run.rrd'}")
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    import subprocess
+
+    from .recording import view_command
+
+    p = Path(args.file)
+    if not p.is_file():
+        raise ConfigError(f"recording not found: {args.file!r}")
+    if p.suffix != ".rrd":
+        raise ConfigError(f"expected a .rrd recording, got {args.file!r}")
+    cmd = view_command(p, web=True if args.web else None, port=args.port)
+    if "--serve-web" in cmd:
+        print(f"no display: serving the web viewer on http://127.0.0.1:{args.port} only (Ctrl-C stops it)",
+              flush=True)
+    try:
+        return subprocess.call(cmd)
+    except KeyboardInterrupt:
+        return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import notebook_paths, run_notebooks
 
@@ -258,6 +311,26 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--vessel", required=True, help="built-in vessel name or a TOML file")
     sp.add_argument("--json", action="store_true", help="print JSON")
     sp.set_defaults(func=_cmd_terminal)
+
+    sp = sub.add_parser("run", help="simulate one mission in closed loop and write its results")
+    sp.add_argument("--scenario", default=None, help="built-in scenario: fully-actuated or differential")
+    sp.add_argument("--map", default=None, help="map name or GeoJSON file (with --vessel, --start, --goal)")
+    sp.add_argument("--vessel", default=None, help="vessel name or TOML file")
+    sp.add_argument("--start", type=_point(3), default=None, help="start pose X,Y,PSI in m, m, rad")
+    sp.add_argument("--goal", type=_point(2), default=None, help="goal X,Y in m")
+    sp.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the actuator noise (default 0)")
+    sp.add_argument("--snr", type=_pos_float, default=None, help="thrust noise SNR (linear power ratio); default: no noise")
+    sp.add_argument("--snr-db", action="store_true", help="read --snr in dB (MATLAB awgn convention)")
+    sp.add_argument("--out", default=None, help="output folder (default runs/SCENARIO-seedN)")
+    sp.add_argument("--force", action="store_true", help="overwrite results already in --out")
+    sp.add_argument("--no-rrd", action="store_true", help="do not write the Rerun recording")
+    sp.set_defaults(func=_cmd_run)
+
+    sp = sub.add_parser("view", help="open a .rrd recording in the Rerun viewer")
+    sp.add_argument("file", help="the .rrd file")
+    sp.add_argument("--web", action="store_true", help="serve the web viewer (127.0.0.1 only) instead of a window")
+    sp.add_argument("--port", type=_pos_int, default=9090, help="web viewer port (default 9090)")
+    sp.set_defaults(func=_cmd_view)
 
     sp = sub.add_parser("reproduce", help="run the numbered notebooks: every figure and number of the paper")
     sp.add_argument("--fast", action="store_true", help="short mode (fewer seeds and runs)")

@@ -15,7 +15,8 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["write_text_atomic", "write_json_atomic", "prepare_out_dir", "to_jsonable"]
+__all__ = ["write_text_atomic", "write_json_atomic", "prepare_out_dir", "to_jsonable", "trajectory_csv",
+           "write_run"]
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -36,6 +37,12 @@ def to_jsonable(obj: Any) -> Any:
     return obj
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """Write ``text`` to ``path`` via a temporary file in the same folder and an atomic rename.
 
@@ -54,6 +61,7 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
             fh.flush()
@@ -109,3 +117,70 @@ def prepare_out_dir(out: str | Path, marker: str, force: bool = False, resume: b
     if not os.access(out, os.W_OK | os.X_OK):
         raise ConfigError(f"--out {str(out)!r} is not writable")
     return out
+
+
+def trajectory_csv(run: Any, thruster_names: list[str] | tuple[str, ...]) -> str:
+    """The ``trajectory.csv`` text of a run.
+
+    Columns ``t,x,y,psi,u,v,r,node,F1_cmd..Fm_cmd,F1_applied..Fm_applied,solve_ms``: row k is
+    the state at ``t_k`` (s, m, m, rad, m/s, m/s, rad/s), the node active then, and the inputs
+    (N) and solve time (ms) held over ``[t_k, t_k + dt)``, empty on the last row.
+
+    Parameters
+    ----------
+    run : simulate.Run
+    thruster_names : sequence of str
+        Names of the thrusters (``F1`` ...).
+
+    Returns
+    -------
+    str
+    """
+    head = ["t", "x", "y", "psi", "u", "v", "r", "node"]
+    head += [f"{n}_cmd" for n in thruster_names] + [f"{n}_applied" for n in thruster_names] + ["solve_ms"]
+    lines = [",".join(head)]
+    m = len(thruster_names)
+    for k in range(len(run.X)):
+        row = [f"{run.t[k]:.4f}"] + [f"{v:.9g}" for v in run.X[k]] + [str(int(run.node[k]))]
+        if k < run.steps:
+            row += [f"{v:.9g}" for v in run.F_cmd[k]] + [f"{v:.9g}" for v in run.F_applied[k]]
+            row += [f"{run.solve_ms[k]:.4f}"]
+        else:
+            row += [""] * (2 * m + 1)
+        lines.append(",".join(row))
+    return "\n".join(lines) + "\n"
+
+
+def write_run(run: Any, mission: Any, out: str | Path, rrd: bool = True) -> dict[str, Any]:
+    """Write ``summary.json``, ``trajectory.csv``, ``graph.json``, ``route.json`` and ``run.rrd``.
+
+    Every file is written atomically; ``summary.json`` comes last, so its presence marks a
+    complete result folder.
+
+    Parameters
+    ----------
+    run : simulate.Run
+    mission : simulate.Mission
+    out : str or pathlib.Path
+        Existing output folder (see :func:`prepare_out_dir`).
+    rrd : bool, optional
+        Also write the Rerun recording.
+
+    Returns
+    -------
+    dict
+        The summary.
+    """
+    from .simulate import run_summary
+
+    out = Path(out)
+    write_text_atomic(out / "trajectory.csv", trajectory_csv(run, mission.vessel.thruster_names))
+    write_json_atomic(out / "graph.json", mission.graph.to_dict())
+    write_json_atomic(out / "route.json", mission.policy.to_dict())
+    if rrd:
+        from .recording import to_rrd
+
+        to_rrd(run, mission, out / "run.rrd")
+    summary = run_summary(run, mission)
+    write_json_atomic(out / "summary.json", summary)
+    return summary

@@ -31,7 +31,7 @@ from .scenarios import Scenario
 from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
 from .vessels import CASADI, Vessel, load_vessel, rk4_step, state_derivative
 
-__all__ = ["Mission", "Run", "ActuatorNoise", "prepare", "run_mission", "violations", "OUTCOMES"]
+__all__ = ["Mission", "Run", "ActuatorNoise", "prepare", "run_mission", "violations", "run_summary", "OUTCOMES"]
 
 #: Possible values of :attr:`Run.reason`.
 OUTCOMES = ("goal", "collision", "left_workspace", "timeout", "solver")
@@ -338,3 +338,50 @@ def violations(run: Run, mission: Mission, tol: float = 1e-4) -> dict[str, int]:
     r = int(np.sum((run.X[:, 5] < b.r_min - tol) | (run.X[:, 5] > b.r_max + tol)))
     F = int(np.sum(np.any((run.F_cmd < b.F_min - tol) | (run.F_cmd > b.F_max + tol), axis=1)))
     return {"rect": int(rect), "u": u, "r": r, "F": F}
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for pkg in ("mpcgraph", "casadi", "numpy", "scipy", "shapely", "control", "rerun-sdk"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def run_summary(run: Run, mission: Mission) -> dict[str, Any]:
+    """The ``summary.json`` document of a run (design's contract).
+
+    Parameters
+    ----------
+    run : Run
+    mission : Mission
+
+    Returns
+    -------
+    dict
+    """
+    sc = mission.scenario
+    ms = run.solve_ms if run.steps else np.array([np.nan])
+    return {
+        "success": bool(run.success), "reason": run.reason, "scenario": sc.name,
+        "map": mission.map.name, "map_file": mission.map.source, "vessel": mission.vessel.name,
+        "start": list(sc.start), "goal": list(sc.goal), "goal_tolerance_m": mission.goal_tolerance,
+        "saturation_N": sc.saturation if run.snr is not None else None, "seed": run.seed, "snr": run.snr,
+        "dt": sc.mpc.dt, "sim_time_s": run.sim_time, "steps": run.steps,
+        "graph": {"nodes": mission.graph.n_nodes, "route_nodes": len(mission.policy.route),
+                  "seed": sc.graph_seed},
+        "route": [int(i) for i in mission.policy.route], "recoveries": run.recoveries,
+        "outside_steps": run.outside_steps,
+        "mpc": {"solver": mission.mpc.solver_name, "horizon": sc.mpc.horizon,
+                "solve_ms": {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)),
+                             "max": float(np.max(ms))},
+                "failures": int(np.sum(~run.mpc_ok)), "slack_active_steps": int(np.sum(run.slack > 1e-6)),
+                "terminal": "chen-allgower" if mission.terminal is not None else "scaled-q",
+                "terminal_note": mission.terminal_reason},
+        "violations": violations(run, mission),
+        "versions": _versions(),
+    }

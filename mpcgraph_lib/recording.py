@@ -1,0 +1,226 @@
+"""Everything Rerun: one recording per run, the entity tree and the blueprint, written to ``.rrd``.
+
+Entity tree (x east, y north, metres; timelines ``step`` (sequence) and ``sim_time`` (duration, s))::
+
+    description                   markdown: scenario, outcome, settings
+    world/obstacles               obstacle outlines (static)
+    world/graph/rects             every node rectangle (static)
+    world/graph/edges             centre-to-centre segments of the overlap edges (static)
+    world/route                   route rectangles and the polyline through the reference points (static)
+    world/refs                    reference points and target-frame +x_t arrows (static)
+    world/goal                    the goal square (static)
+    world/usv                     hull outline at every step
+    world/usv/trail               travelled path up to each step (thinned to ~200 points)
+    world/mpc/prediction          predicted positions of each plan
+    world/mpc/rect                the active rectangle
+    plots/inputs/F{j}_cmd, F{j}_applied    thruster forces in N, with bounds
+    plots/states/{u,v,r}          surge, sway (m/s) and yaw rate (rad/s), with bounds
+    plots/solver/solve_ms         NMPC solve time per step in ms
+
+Time series are sent with the columnar API (``send_columns``), so a 1000-step run is written
+in well under a second.  Nothing here ever spawns a viewer; :func:`view_command` builds the
+command line for ``mpcgraph view``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["to_rrd", "blueprint", "hull_outline", "view_command"]
+
+_COLORS = {
+    "obstacle": [110, 110, 110], "rect": [70, 130, 220, 90], "edge": [150, 150, 200], "route": [40, 170, 70],
+    "ref": [230, 60, 160], "arrow": [220, 30, 30], "goal": [250, 170, 0], "usv": [20, 120, 20],
+    "pred": [240, 120, 0], "active": [30, 60, 200],
+}
+
+
+def hull_outline(length: float, beam: float) -> np.ndarray:
+    """(6, 2) closed outline of a pointed hull in the body frame (x forward), m."""
+    L, B = length / 2, beam / 2
+    return np.array([[L, 0.0], [0.4 * L, B], [-L, B], [-L, -B], [0.4 * L, -B], [L, 0.0]])
+
+
+def blueprint() -> Any:
+    """The viewer layout: the 2-D world with the description, and the time series beside it."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial2DView(name="World", origin="/world"),
+                rrb.TextDocumentView(name="Description", origin="/description"),
+                row_shares=[4, 1],
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="Thruster forces [N]", origin="/plots/inputs"),
+                rrb.TimeSeriesView(name="Surge, sway [m/s], yaw rate [rad/s]", origin="/plots/states"),
+                rrb.TimeSeriesView(name="NMPC solve time [ms]", origin="/plots/solver"),
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline="sim_time"),
+        collapse_panels=False,
+    )
+
+
+def _closed(poly: Any) -> list[np.ndarray]:
+    rings = [np.asarray(poly.exterior.coords)]
+    rings += [np.asarray(r.coords) for r in poly.interiors]
+    return rings
+
+
+def _boxes(rects: np.ndarray) -> dict[str, np.ndarray]:
+    r = np.asarray(rects, dtype=float).reshape(-1, 4)
+    return {"mins": r[:, :2], "sizes": r[:, 2:] - r[:, :2]}
+
+
+def to_rrd(run: Any, mission: Any, path: str | Path, description: str = "",
+           recording_id: str | None = None) -> Path:
+    """Write one run, with its map, graph and route, to a Rerun ``.rrd`` file.
+
+    The file is written to a temporary name and renamed when complete.
+
+    Parameters
+    ----------
+    run : simulate.Run
+        The closed-loop run (states in m, rad, m/s, rad/s; forces in N).
+    mission : simulate.Mission
+        Its map, graph, policy and vessel.
+    path : str or pathlib.Path
+        Destination ``.rrd`` file.
+    description : str, optional
+        Extra markdown for the ``description`` entity.
+    recording_id : str, optional
+        Recording id; default ``"<scenario>-seed<seed>"``.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
+    import rerun as rr
+
+    path = Path(path)
+    rid = recording_id or f"{mission.scenario.name}-seed{run.seed}"
+    rec = rr.RecordingStream(application_id="mpcgraph", recording_id=rid)
+    tmp = path.with_name(f".{path.name}.tmp")
+    rec.save(str(tmp), default_blueprint=blueprint())
+    try:
+        _log_static(rec, run, mission, description)
+        _log_series(rec, run, mission)
+    finally:
+        rec.flush()
+        rec.disconnect()
+    os.replace(tmp, path)
+    return path
+
+
+def _log_static(rec: Any, run: Any, mission: Any, description: str) -> None:
+    import rerun as rr
+
+    sc, pol, g, v, m = mission.scenario, mission.policy, mission.graph, mission.vessel, mission.map
+    text = (f"# MPC-Graph run: {sc.name}\n\n{sc.description}\n\n"
+            f"* outcome: **{run.reason}** after {run.sim_time:.1f} s ({run.steps} steps), "
+            f"recoveries {run.recoveries}\n* seed {run.seed}, SNR {run.snr}\n"
+            f"* graph: {g.n_nodes} nodes, route {len(pol.route)} nodes\n"
+            f"* NMPC: {mission.mpc.solver_name}, horizon {sc.mpc.horizon}, dt {sc.mpc.dt} s, "
+            f"median solve {np.median(run.solve_ms) if run.steps else float('nan'):.2f} ms\n\n{description}")
+    rec.log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+    strips = [ring for poly in m.obstacles.geoms for ring in _closed(poly)]
+    strips.append(np.asarray(m.workspace.exterior.coords))
+    rec.log("world/obstacles", rr.LineStrips2D(strips, colors=_COLORS["obstacle"], radii=0.05), static=True)
+    rec.log("world/graph/rects", rr.Boxes2D(**_boxes(g.rects), colors=_COLORS["rect"], radii=0.02,
+                                            class_ids=np.arange(g.n_nodes)), static=True)
+    if len(g.edges):
+        c = g.centers()
+        rec.log("world/graph/edges", rr.LineStrips2D(np.stack([c[g.edges[:, 0]], c[g.edges[:, 1]]], axis=1),
+                                                     colors=_COLORS["edge"], radii=0.01), static=True)
+    refs, heads = pol.route_refs()
+    rec.log("world/route", rr.Boxes2D(**_boxes(pol.rects[pol.route]), colors=_COLORS["route"], radii=0.05),
+            static=True)
+    rec.log("world/route/path", rr.LineStrips2D([refs], colors=_COLORS["ref"], radii=0.03), static=True)
+    scale = 0.05 * max(np.ptp(np.asarray(m.bounds).reshape(2, 2), axis=0))
+    rec.log("world/refs", rr.Points2D(refs, colors=_COLORS["ref"], radii=0.1 * scale / 2,
+                                      labels=[str(i) for i in pol.route]),
+            rr.Arrows2D(origins=refs, vectors=scale * np.column_stack([np.cos(heads), np.sin(heads)]),
+                        colors=_COLORS["arrow"]), static=True)
+    rec.log("world/goal", rr.Boxes2D(**_boxes(pol.rects[pol.goal_id]), colors=_COLORS["goal"], radii=0.03),
+            static=True)
+    for name in v.thruster_names:
+        rec.log(f"plots/inputs/{name}_cmd", rr.SeriesLines(names=f"{name} commanded"), static=True)
+        rec.log(f"plots/inputs/{name}_applied", rr.SeriesLines(names=f"{name} applied"), static=True)
+    for nm, group in (("F", "inputs"), ("u", "states"), ("r", "states")):
+        for side in ("min", "max"):
+            rec.log(f"plots/{group}/bounds/{nm}_{side}",
+                    rr.SeriesLines(names=f"{nm} {side}", colors=[0, 0, 0], widths=0.5), static=True)
+
+
+def _log_series(rec: Any, run: Any, mission: Any) -> None:
+    import rerun as rr
+
+    v, pol = mission.vessel, mission.policy
+    K = run.steps
+    n_states = len(run.X)
+    idx_s = [rr.TimeColumn("step", sequence=np.arange(n_states)), rr.TimeColumn("sim_time", duration=run.t)]
+    idx_u = [rr.TimeColumn("step", sequence=np.arange(K)), rr.TimeColumn("sim_time", duration=run.t[:K])]
+    hull = hull_outline(v.length, v.beam)
+    c, s = np.cos(run.X[:, 2]), np.sin(run.X[:, 2])
+    world = np.stack([run.X[:, None, 0] + c[:, None] * hull[None, :, 0] - s[:, None] * hull[None, :, 1],
+                      run.X[:, None, 1] + s[:, None] * hull[None, :, 0] + c[:, None] * hull[None, :, 1]], axis=-1)
+    rec.send_columns("world/usv", indexes=idx_s, columns=rr.LineStrips2D.columns(strips=list(world)))
+    # travelled path up to each step, thinned to at most ~200 points per row
+    trail = [np.vstack([run.X[: k + 1: max(1, (k + 1) // 200), :2], run.X[k:k + 1, :2]]) for k in range(n_states)]
+    rec.send_columns("world/usv/trail", indexes=idx_s, columns=rr.LineStrips2D.columns(strips=trail))
+    active = pol.rects[run.node]
+    rec.send_columns("world/mpc/rect", indexes=idx_s, columns=rr.Boxes2D.columns(
+        centers=(active[:, :2] + active[:, 2:]) / 2, half_sizes=(active[:, 2:] - active[:, :2]) / 2))
+    if run.prediction is not None and K:
+        rec.send_columns("world/mpc/prediction", indexes=idx_u,
+                         columns=rr.LineStrips2D.columns(strips=list(run.prediction)))
+    for j, name in enumerate(v.thruster_names):
+        rec.send_columns(f"plots/inputs/{name}_cmd", indexes=idx_u, columns=rr.Scalars.columns(scalars=run.F_cmd[:, j]))
+        rec.send_columns(f"plots/inputs/{name}_applied", indexes=idx_u,
+                         columns=rr.Scalars.columns(scalars=run.F_applied[:, j]))
+    for j, nm in ((3, "u"), (4, "v"), (5, "r")):
+        rec.send_columns(f"plots/states/{nm}", indexes=idx_s, columns=rr.Scalars.columns(scalars=run.X[:, j]))
+    b = v.bounds
+    for nm, lo, hi, group, idx, n in (("F", b.F_min, b.F_max, "inputs", idx_u, K),
+                                      ("u", b.u_min, b.u_max, "states", idx_s, n_states),
+                                      ("r", b.r_min, b.r_max, "states", idx_s, n_states)):
+        for side, val in (("min", lo), ("max", hi)):
+            rec.send_columns(f"plots/{group}/bounds/{nm}_{side}", indexes=idx,
+                             columns=rr.Scalars.columns(scalars=np.full(n, val)))
+    rec.send_columns("plots/solver/solve_ms", indexes=idx_u, columns=rr.Scalars.columns(scalars=run.solve_ms))
+
+
+def view_command(path: str | Path, web: bool | None = None, port: int = 9090) -> list[str]:
+    """Command line that opens ``path`` in the viewer shipped with the pinned rerun-sdk.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``.rrd`` file.
+    web : bool, optional
+        Serve the web viewer instead of opening a window; default: when there is no display.
+    port : int, optional
+        Port of the web viewer (HTTP), bound to 127.0.0.1 only.
+
+    Returns
+    -------
+    list of str
+    """
+    import rerun_cli
+
+    exe = str(Path(rerun_cli.__file__).parent / "rerun")
+    if web is None:
+        web = not (sys.platform in ("darwin", "win32") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    cmd = [exe, "--bind", "127.0.0.1"]
+    if web:
+        cmd += ["--serve-web", "--web-viewer-port", str(port)]
+    return cmd + [str(path)]
