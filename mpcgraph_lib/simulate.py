@@ -31,7 +31,17 @@ from .scenarios import Scenario
 from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
 from .vessels import CASADI, Vessel, load_vessel, rk4_step, state_derivative
 
-__all__ = ["Mission", "Run", "ActuatorNoise", "prepare", "run_mission", "violations", "run_summary", "OUTCOMES"]
+__all__ = ["Mission", "Run", "ActuatorNoise", "prepare", "run_mission", "violations", "run_summary", "OUTCOMES",
+           "RECT_TOL", "VIOLATION_TOL"]
+
+#: A position within this distance (m) of its current node still counts as inside it: the
+#: solver meets the softened rectangle constraint only to its tolerance.
+RECT_TOL = 1e-3
+
+#: Tolerance of :func:`violations` in each constraint's unit (m, m/s, rad/s, N): the NMPC
+#: predicts with one RK4 step per interval while the plant takes ten, so an active bound can be
+#: exceeded by O(1e-4) between what was predicted and what happened.
+VIOLATION_TOL = 1e-3
 
 #: Possible values of :attr:`Run.reason`.
 OUTCOMES = ("goal", "collision", "left_workspace", "timeout", "solver")
@@ -228,7 +238,8 @@ def _inside(rect: np.ndarray, x: float, y: float, tol: float = 0.0) -> bool:
 
 
 def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = None,
-                record_predictions: bool = True) -> Run:
+                record_predictions: bool = True, x0: np.ndarray | None = None,
+                until_node: int | None = None, t_max: float | None = None) -> Run:
     """Simulate one mission in closed loop.
 
     Parameters
@@ -241,6 +252,14 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
         Thrust noise and saturation; ``None`` for a nominal run.
     record_predictions : bool, optional
         Keep the predicted positions of every plan (for figures and recordings).
+    x0 : (6,) array, optional
+        Initial state ``[x, y, psi, u, v, r]`` (m, m, rad, m/s, m/s, rad/s); default: the
+        scenario's start pose at rest.  The first node is the best node containing it.
+    until_node : int, optional
+        Stop with success (``reason = "goal"``) as soon as the vessel is inside this node
+        instead of at the goal: a single funnel of the sequential composition.
+    t_max : float, optional
+        Time limit in s (default: the scenario's).
 
     Returns
     -------
@@ -249,9 +268,15 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
     sc, pol, mpc = mission.scenario, mission.policy, mission.mpc
     rng = np.random.default_rng(seed)
     dt = sc.mpc.dt
-    k_max = int(math.ceil(sc.t_max / dt))
-    x = np.array([sc.start[0], sc.start[1], sc.start[2], 0.0, 0.0, 0.0])
-    node = pol.route[0]
+    k_max = int(math.ceil((sc.t_max if t_max is None else t_max) / dt))
+    if x0 is None:
+        x = np.array([sc.start[0], sc.start[1], sc.start[2], 0.0, 0.0, 0.0])
+        node = pol.route[0]
+    else:
+        x = np.asarray(x0, dtype=float).copy()
+        node = pol.best_node_containing(x[0], x[1])
+        if node < 0:
+            raise ConfigError(f"initial position ({x[0]:g}, {x[1]:g}) is in no node of the graph")
     goal_id = pol.goal_id
     rects, nxt = pol.rects, pol.next_node
     tol = mission.goal_tolerance
@@ -274,7 +299,7 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
             break
         while node != goal_id and _inside(rects[nxt[node]], px, py):
             node = int(nxt[node])
-        if not _inside(rects[node], px, py):
+        if not _inside(rects[node], px, py, RECT_TOL):
             best = pol.best_node_containing(px, py)
             if best >= 0:
                 node = best
@@ -284,7 +309,11 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
             else:
                 outside += 1
         nodes[-1] = node
-        if node == goal_id and math.hypot(px - pol.goal[0], py - pol.goal[1]) <= tol:
+        if until_node is not None:
+            if _inside(rects[until_node], px, py):
+                reason = "goal"
+                break
+        elif node == goal_id and math.hypot(px - pol.goal[0], py - pol.goal[1]) <= tol:
             reason = "goal"
             break
         if k == k_max:
@@ -318,7 +347,7 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
                seed=int(seed), snr=None if noise is None else float(noise.snr))
 
 
-def violations(run: Run, mission: Mission, tol: float = 1e-4) -> dict[str, int]:
+def violations(run: Run, mission: Mission, tol: float = VIOLATION_TOL) -> dict[str, int]:
     """Count constraint violations along a run.
 
     ``rect``: steps whose next position leaves the node the MPC planned for (20a); ``u`` and
