@@ -239,6 +239,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .montecarlo import StudyConfig, run_many
+    from .scenarios import get_scenario
+
+    if args.workers is not None and args.scheduler is not None:
+        raise ConfigError("give either --workers or --scheduler, not both")
+    cfg = StudyConfig(get_scenario(args.scenario), snr=args.snr, snr_db=args.snr_db, seed_base=args.seed)
+    if args.snr_db is False and not args.snr > 0:
+        raise ConfigError(f"--snr must be positive, got {args.snr!r}")
+    s = run_many(cfg, args.runs, args.out, workers=args.workers, scheduler=args.scheduler,
+                 progress=not args.quiet, force=args.force)
+    lo, hi = s["wilson95"]
+    print(f"{s['scenario']}: {s['successes']}/{s['runs']} reached the goal ({100 * s['rate']:.1f} %, "
+          f"95 % Wilson interval {100 * lo:.1f}-{100 * hi:.1f} %); failures {s['reasons']}; "
+          f"{s['wall_s']:.0f} s on {s['workers']} worker(s)")
+    print(f"wrote {args.out}/results.csv and summary.json")
+    return 0
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     import subprocess
 
@@ -325,6 +344,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--force", action="store_true", help="overwrite results already in --out")
     sp.add_argument("--no-rrd", action="store_true", help="do not write the Rerun recording")
     sp.set_defaults(func=_cmd_run)
+
+    sp = sub.add_parser("montecarlo", help="many noisy runs on one graph (local pool or Dask cluster)")
+    sp.add_argument("--scenario", required=True, help="built-in scenario: fully-actuated or differential")
+    sp.add_argument("--runs", type=_pos_int, required=True, help="number of runs")
+    sp.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
+    sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    sp.add_argument("--snr", type=_pos_float, default=1.0, help="thrust noise SNR, linear (default 1, the paper's)")
+    sp.add_argument("--snr-db", action="store_true", help="read --snr in dB (MATLAB awgn convention)")
+    sp.add_argument("--seed", type=_nonneg_int, default=0, help="run i uses noise seed SEED + i (default 0)")
+    sp.add_argument("--out", required=True, help="output folder; a stopped study there is resumed")
+    sp.add_argument("--force", action="store_true", help="discard a study with other settings in --out")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.set_defaults(func=_cmd_montecarlo)
 
     sp = sub.add_parser("view", help="open a .rrd recording in the Rerun viewer")
     sp.add_argument("file", help="the .rrd file")
