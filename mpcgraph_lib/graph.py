@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .errors import ConfigError
+from .errors import ConfigError, MapError
 from .maps import Map
 
 __all__ = ["GraphConfig", "NeighborhoodGraph", "build_graph", "config_for_map", "required_failures",
@@ -177,7 +177,18 @@ class NeighborhoodGraph:
         return (r[:, 2] - r[:, 0]) * (r[:, 3] - r[:, 1])
 
     def nodes_containing(self, x: float, y: float) -> np.ndarray:
-        """Ids of the nodes whose closed rectangle contains the point ``(x, y)`` (m)."""
+        """Ids of the nodes whose closed rectangle contains a point.
+
+        Parameters
+        ----------
+        x, y : float
+            The point in m (world frame).
+
+        Returns
+        -------
+        int ndarray
+            Node ids, ascending.
+        """
         r = self.rects
         return np.flatnonzero((r[:, 0] <= x) & (x <= r[:, 2]) & (r[:, 1] <= y) & (y <= r[:, 3]))
 
@@ -315,6 +326,14 @@ class _Grid:
         s = self.sat
         return s[i1, j1] - s[i0, j1] - s[i1, j0] + s[i0, j0] == 0
 
+    def any_free_square(self, h: int) -> bool:
+        """Whether some square of (2h+1) x (2h+1) cells lies inside the grid with no blocked cell."""
+        w = 2 * h + 1
+        if w > self.nx or w > self.ny:
+            return False
+        s = self.sat
+        return bool(np.any(s[w:, w:] - s[:-w, w:] - s[w:, :-w] + s[:-w, :-w] == 0))
+
 
 def _grow_square(g: _Grid, i: int, j: int, h0: int, hmax: int) -> tuple[int, int, int, int] | None:
     """Square of half-width h (cells) around cell (i, j), grown while free (Fig. 2b)."""
@@ -381,10 +400,11 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
     max_x, max_y = max(1, int(max_side / dx + 1e-9)), max(1, int(max_side / dy + 1e-9))
     grid = _Grid(_rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))
     if grid.blocked.all():
-        from .errors import MapError
-
         raise MapError(f"map {m.name!r}: no free cell at expansion step {delta:g} m (passages narrower than a cell?)")
     h0 = cfg.min_side_cells // 2
+    if not grid.any_free_square(h0):       # no node could ever be seeded: sampling would never stop
+        raise MapError(f"map {m.name!r}: no obstacle-free seed square of {cfg.min_side_cells} x "
+                       f"{cfg.min_side_cells} cells ({cfg.min_side_cells * dx:g} m) fits at expansion step {delta:g} m")
     hmax = max(h0, (min(max_x, max_y) - 1) // 2)
     covered = np.zeros((nx, ny), dtype=bool)
     m_req = required_failures(cfg.pc, cfg.alpha)
@@ -439,7 +459,18 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
 
 
 def overlap_rect(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Intersection ``[xmin, ymin, xmax, ymax]`` of rectangles (broadcasts over leading axes)."""
+    """Intersection ``[xmin, ymin, xmax, ymax]`` of rectangles (broadcasts over leading axes).
+
+    Parameters
+    ----------
+    a, b : (..., 4) arrays
+        Rectangles ``[xmin, ymin, xmax, ymax]``.
+
+    Returns
+    -------
+    (..., 4) ndarray
+        The intersection; ``xmin >= xmax`` or ``ymin >= ymax`` where they do not overlap.
+    """
     return np.concatenate([np.maximum(a[..., :2], b[..., :2]), np.minimum(a[..., 2:], b[..., 2:])], axis=-1)
 
 

@@ -92,11 +92,31 @@ class Map:
         return np.asarray(shapely.intersects_xy(self.obstacles, x, y))
 
     def in_workspace(self, x: Any, y: Any) -> np.ndarray:
-        """Whether points lie in the workspace (boundary included); ``x, y`` in m."""
+        """Whether points lie in the workspace (boundary included).
+
+        Parameters
+        ----------
+        x, y : float or array
+            World coordinates in m.
+
+        Returns
+        -------
+        bool ndarray of the broadcast shape
+        """
         return np.asarray(shapely.intersects_xy(self.workspace, x, y))
 
     def is_free(self, x: Any, y: Any) -> np.ndarray:
-        """Whether points lie in free water: inside the workspace and in no obstacle (m)."""
+        """Whether points lie in free water: inside the workspace and in no obstacle.
+
+        Parameters
+        ----------
+        x, y : float or array
+            World coordinates in m.
+
+        Returns
+        -------
+        bool ndarray of the broadcast shape
+        """
         return self.in_workspace(x, y) & ~self.in_obstacle(x, y)
 
     def to_geojson(self) -> dict[str, Any]:
@@ -264,6 +284,10 @@ def map_from_geojson(doc: Any, name: str = "map", source: str = "<geojson>") -> 
         if not g.is_valid:
             reason = explain_validity(g)
             if role == "workspace":
+                # a collapsed ring (collinear or repeated points) is invalid in GEOS, so the
+                # zero-area case must be recognised here, before the generic validity error
+                if _polygonal(shapely.make_valid(g)).area <= 0:
+                    raise MapError(f"{where}: workspace has zero area (bounds {tuple(g.bounds)}; {reason})")
                 raise MapError(f"{where}: invalid workspace polygon ({reason})")
             fixed = _polygonal(shapely.make_valid(g))
             if fixed.is_empty or fixed.area <= 0:

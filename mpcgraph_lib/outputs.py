@@ -20,7 +20,18 @@ __all__ = ["write_text_atomic", "write_json_atomic", "prepare_out_dir", "to_json
 
 
 def to_jsonable(obj: Any) -> Any:
-    """Convert numpy scalars and arrays (recursively) to plain JSON types; non-finite floats to None."""
+    """Convert numpy scalars and arrays (recursively) to plain JSON types; non-finite floats to None.
+
+    Parameters
+    ----------
+    obj : object
+        A value built of dicts, lists, tuples, numpy arrays and scalars, and JSON types.
+
+    Returns
+    -------
+    object
+        The same value made of ``dict``, ``list``, ``str``, ``int``, ``float``, ``bool`` and ``None``.
+    """
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -77,7 +88,20 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 
 
 def write_json_atomic(path: str | Path, doc: Any) -> Path:
-    """Write a JSON document atomically (see :func:`write_text_atomic`), numpy types converted."""
+    """Write a JSON document atomically (see :func:`write_text_atomic`), numpy types converted.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Destination file.
+    doc : object
+        The document (see :func:`to_jsonable`); non-finite floats are written as ``null``.
+
+    Returns
+    -------
+    pathlib.Path
+        The destination.
+    """
     return write_text_atomic(path, json.dumps(to_jsonable(doc), indent=1, allow_nan=False) + "\n")
 
 

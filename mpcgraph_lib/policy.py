@@ -79,7 +79,18 @@ class Policy:
         return len(self.rects) - 1
 
     def best_node_containing(self, x: float, y: float) -> int:
-        """The node with the lowest cost-to-go whose rectangle contains ``(x, y)`` (m); -1 if none."""
+        """The node with the lowest cost-to-go whose rectangle contains a point.
+
+        Parameters
+        ----------
+        x, y : float
+            The point in m (world frame).
+
+        Returns
+        -------
+        int
+            Node id; -1 if no node containing the point reaches the goal.
+        """
         r = self.rects
         inside = np.flatnonzero((r[:, 0] <= x) & (x <= r[:, 2]) & (r[:, 1] <= y) & (y <= r[:, 3]))
         if len(inside) == 0:
@@ -109,18 +120,24 @@ class Policy:
         }
 
 
-def _goal_square(m: Map | None, graph: NeighborhoodGraph, goal: np.ndarray, side: float) -> np.ndarray:
-    """Goal square of the given side, shrunk (halving) until it is obstacle-free."""
+def _goal_square(m: Map | None, goal: np.ndarray, side: float) -> np.ndarray:
+    """Goal square of the given side, or the largest smaller one that is obstacle-free (bisection)."""
     import shapely
 
-    for _ in range(30):
-        h = side / 2
-        sq = np.array([goal[0] - h, goal[1] - h, goal[0] + h, goal[1] + h])
-        if m is None or (shapely.covered_by(shapely.box(*sq), m.workspace)
-                         and not shapely.intersects(m.obstacles, shapely.box(*sq))):
-            return sq
-        side /= 2
-    raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) has no obstacle-free square around it")
+    def free(h: float) -> bool:
+        sq = shapely.box(goal[0] - h, goal[1] - h, goal[0] + h, goal[1] + h)
+        return m is None or (shapely.covered_by(sq, m.workspace) and not shapely.intersects(m.obstacles, sq))
+
+    h = side / 2
+    if not free(h):
+        lo, hi = 0.0, h
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if free(mid) else (lo, mid)
+        if lo <= 0.0:
+            raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) has no obstacle-free square around it")
+        h = lo
+    return np.array([goal[0] - h, goal[1] - h, goal[0] + h, goal[1] + h])
 
 
 def _solve(graph: NeighborhoodGraph, goal_rect: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +183,8 @@ def plan(graph: NeighborhoodGraph, start: Any, goal: Any, m: Map | None = None,
         obstacle-free.
     goal_side : float, optional
         Side of the goal square in m.  Default: the square whose area is the mean area of the
-        route's nodes divided by :data:`GOAL_AREA_RATIO` (found by one refinement pass).
+        route's nodes divided by :data:`GOAL_AREA_RATIO` (found by one refinement pass),
+        reduced to the largest obstacle-free square if it meets land.
 
     Returns
     -------
@@ -198,7 +216,7 @@ def plan(graph: NeighborhoodGraph, start: Any, goal: Any, m: Map | None = None,
     side = goal_side if goal_side is not None else math.sqrt(np.mean(graph.areas()) / GOAL_AREA_RATIO)
     passes = 1 if goal_side is not None else 2
     for p in range(passes):
-        grect = _goal_square(m, graph, goal, side)
+        grect = _goal_square(m, goal, side)
         dist, nxt = _solve(graph, grect, gamma)
         rects = np.vstack([graph.rects, grect[None, :]])
         r = rects

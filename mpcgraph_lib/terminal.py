@@ -15,8 +15,11 @@ equilibrium.  With its continuous-time Jacobian linearisation ``(A, B)``:
 * ``alpha``: the largest level ``<= alpha_1`` on which
   ``x~^T P phi(x~) <= kappa x~^T P x~`` with ``phi(x~) = f(x~, K x~) - A_K x~`` (12), found by
   bisection over a deterministic sample of ``Omega`` (``n_directions`` unit directions on
-  ``n_shells`` ellipsoidal shells), then shrunk by ``safety`` so the condition holds with a
-  margin on points the sample did not see.
+  ``n_shells`` ellipsoidal shells), then checked by a local maximisation of the condition's
+  gap on the boundary shell started from the worst sampled directions (a sample of a few
+  thousand directions in six dimensions misses the thin cone of violating directions: the
+  level then depended on the seed and overstated the region), lowered along every violating
+  direction found, and shrunk by ``safety`` so the condition holds with a margin.
 
 A vessel whose linearisation fails the PBH test for an eigenvalue with non-negative real part
 (the differential-thrust USV: rank [A - 0 I, B] = 5 < 6) has no such ingredients:
@@ -34,7 +37,7 @@ from .errors import MpcGraphError
 from .vessels import Vessel, state_derivative
 
 __all__ = ["TerminalIngredients", "NoTerminalIngredients", "terminal_ingredients", "linearize",
-           "pbh_uncontrollable_modes", "is_stabilizable", "is_controllable"]
+           "pbh_uncontrollable_modes", "is_stabilizable", "is_controllable", "ca_condition"]
 
 
 class NoTerminalIngredients(MpcGraphError):
@@ -122,7 +125,22 @@ def linearize(vessel: Vessel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) -> list[complex]:
-    """Eigenvalues of ``A`` at which the PBH rank test fails: rank [A - lambda I, B] < n."""
+    """Eigenvalues of ``A`` at which the PBH rank test fails: rank [A - lambda I, B] < n.
+
+    Parameters
+    ----------
+    A : (n, n) ndarray
+        State matrix.
+    B : (n, m) ndarray
+        Input matrix.
+    tol : float, optional
+        Relative tolerance on the smallest singular value of ``[A - lambda I, B]``.
+
+    Returns
+    -------
+    list of complex
+        The uncontrollable modes (empty if ``(A, B)`` is controllable).
+    """
     n = A.shape[0]
     bad = []
     for lam in np.linalg.eigvals(A):
@@ -134,12 +152,36 @@ def pbh_uncontrollable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) ->
 
 
 def is_controllable(A: np.ndarray, B: np.ndarray) -> bool:
-    """Whether ``(A, B)`` is controllable (PBH test at every eigenvalue)."""
+    """Whether ``(A, B)`` is controllable (PBH test at every eigenvalue).
+
+    Parameters
+    ----------
+    A : (n, n) ndarray
+        State matrix.
+    B : (n, m) ndarray
+        Input matrix.
+
+    Returns
+    -------
+    bool
+    """
     return not pbh_uncontrollable_modes(A, B)
 
 
 def is_stabilizable(A: np.ndarray, B: np.ndarray) -> bool:
-    """Whether every uncontrollable mode of ``(A, B)`` is strictly stable (continuous time)."""
+    """Whether every uncontrollable mode of ``(A, B)`` is strictly stable (continuous time).
+
+    Parameters
+    ----------
+    A : (n, n) ndarray
+        State matrix.
+    B : (n, m) ndarray
+        Input matrix.
+
+    Returns
+    -------
+    bool
+    """
     return all(lam.real < -1e-9 for lam in pbh_uncontrollable_modes(A, B))
 
 
@@ -163,19 +205,63 @@ def _ellipsoid_samples(P: np.ndarray, n_dir: int, n_shells: int, seed: int) -> n
 
 def ca_condition(vessel: Vessel, K: np.ndarray, A_K: np.ndarray, P: np.ndarray, kappa: float,
                  x: np.ndarray) -> np.ndarray:
-    """Left minus right side of the Chen–Allgöwer condition at points ``x`` (n, 6).
+    """Left minus right side of the Chen–Allgöwer condition at points ``x``.
 
-    Returns ``x^T P phi(x) - kappa x^T P x`` with ``phi(x) = f(x, K x) - A_K x``; the condition
-    holds where the value is ``<= 0``.
+    Parameters
+    ----------
+    vessel : Vessel
+        The vessel model (its nonlinear dynamics ``f``).
+    K : (m, 6) ndarray
+        Terminal feedback ``F = K x``.
+    A_K : (6, 6) ndarray
+        Closed-loop Jacobian ``A + B K``.
+    P : (6, 6) ndarray
+        Terminal weight.
+    kappa : float
+        Decay margin in 1/s.
+    x : (n, 6) ndarray
+        Error states ``[x_e, y_e, psi_e, u, v, r]``.
+
+    Returns
+    -------
+    (n,) ndarray
+        ``x^T P phi(x) - kappa x^T P x`` with ``phi(x) = f(x, K x) - A_K x``; the condition
+        holds where the value is ``<= 0``.
     """
     F = x @ K.T
     phi = state_derivative(vessel, x, F) - x @ A_K.T
     return np.einsum("ij,jk,ik->i", x, P, phi) - kappa * np.einsum("ij,jk,ik->i", x, P, x)
 
 
+def _worst_on_shell(gap: Any, P: np.ndarray, level: float, starts: np.ndarray) -> np.ndarray:
+    """Local maximiser of ``gap`` on the shell ``x^T P x = level``, from each start (BFGS); the best one.
+
+    The random sample of directions is sparse in six dimensions, so the violating directions,
+    a thin cone, can fall between its points; a local search from the worst sampled points
+    finds them.
+    """
+    from scipy.optimize import minimize
+
+    L = np.linalg.cholesky(np.linalg.inv(P))          # x = sqrt(level) L w / |w| has x^T P x = level
+    L_inv = np.linalg.inv(L)
+
+    def point(w: np.ndarray) -> np.ndarray:
+        return np.sqrt(level) * (L @ w) / np.linalg.norm(w)
+
+    def objective(w: np.ndarray) -> float:
+        return -float(gap(point(w)[None, :])[0]) / level
+
+    best, best_val = starts[0], -np.inf
+    for x0 in starts:
+        res = minimize(objective, L_inv @ x0, method="BFGS", options={"maxiter": 200})
+        if -res.fun > best_val:
+            best, best_val = point(res.x), -res.fun
+    return best
+
+
 def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5,
                          n_directions: int = 4000, n_shells: int = 25, safety: float = 0.9,
-                         seed: int = 0) -> TerminalIngredients:
+                         seed: int = 0, n_refine_starts: int = 8, n_refine_rounds: int = 10) -> TerminalIngredients:
     """LQR gain, Lyapunov terminal weight and terminal region of a vessel.
 
     Parameters
@@ -193,6 +279,12 @@ def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5
         The reported ``alpha`` is ``safety`` times the largest sampled level that passes.
     seed : int, optional
         Seed of the direction sample.
+    n_refine_starts : int, optional
+        The level found on the sample is then checked by a local maximisation of the condition's
+        gap on the shell ``x~^T P x~ = alpha``, started from this many worst sampled directions.
+    n_refine_rounds : int, optional
+        Each violation found lowers the level along its direction (and ``safety`` is applied);
+        at most this many rounds.
 
     Returns
     -------
@@ -229,15 +321,35 @@ def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5
     a1 = _alpha_1(P, K, vessel)
     unit = _ellipsoid_samples(P, n_directions, n_shells, seed)   # x^T P x in (0, 1]
 
+    def gap(x: np.ndarray) -> np.ndarray:
+        return ca_condition(vessel, K, A_K, P, kappa, x)
+
     def ok(level: float) -> bool:
-        return bool(np.all(ca_condition(vessel, K, A_K, P, kappa, np.sqrt(level) * unit) <= 0.0))
+        return bool(np.all(gap(np.sqrt(level) * unit) <= 0.0))
 
     if ok(a1):
-        alpha = a1
+        level, shrink = a1, 1.0
     else:
         lo, hi = 0.0, a1
         for _ in range(30):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-        alpha = safety * lo
+        level, shrink = lo, safety
+    # polish: search locally for violations the sample missed, and lower the level along each
+    # violating direction found until the condition holds there too
+    shell = unit[-n_directions:]                                   # the directions, x^T P x = 1
+    for _ in range(n_refine_rounds):
+        values = gap(np.sqrt(level) * shell)
+        starts = np.sqrt(level) * shell[np.argsort(values)[-n_refine_starts:]]
+        x_worst = _worst_on_shell(gap, P, level, starts)
+        if gap(x_worst[None, :])[0] <= 0.0:
+            break
+        d = x_worst / np.sqrt(level)
+        lo, hi = 0.0, level
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if gap(np.sqrt(mid) * d[None, :])[0] <= 0.0 else (lo, mid)
+        level, shrink = lo, safety
+        shell = np.vstack([shell, d])
+    alpha = shrink * level
     return TerminalIngredients(A=A, B=B, Q=Q, R=R, K=K, eig_AK=eig, kappa=kappa, P=P, alpha_1=a1, alpha=alpha)
