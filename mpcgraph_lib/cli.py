@@ -308,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=_cmd_maps)
 
     sp = sub.add_parser("vessel", help="vessel models")
-    vsub = sp.add_subparsers(dest="vcmd", required=True, parser_class=_Parser)
+    vsub = sp.add_subparsers(dest="vcmd", required=True, parser_class=_Parser, metavar="show")
     vs = vsub.add_parser("show", help="print a vessel's parameters")
     vs.add_argument("name", help="built-in vessel name or a TOML file")
     vs.add_argument("--json", action="store_true", help="print JSON")
@@ -370,6 +370,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+_POINT_OPTIONS = ("--start", "--goal")
+
+
+def _join_negative_points(argv: list[str]) -> list[str]:
+    """Turn ``--start -5,3`` into ``--start=-5,3`` (argparse takes ``-5,3`` for an option)."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in _POINT_OPTIONS and i + 1 < len(argv) and argv[i + 1][:1] == "-" and argv[i + 1][1:2] in "0123456789.":
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``mpcgraph`` command line.
 
@@ -384,7 +402,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         Exit code: 0 success, 1 failure of the work, 2 bad input.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_negative_points(list(sys.argv[1:] if argv is None else argv)))
     prog = f"mpcgraph {args.cmd}"
     try:
         return int(args.func(args) or 0)

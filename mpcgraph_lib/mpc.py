@@ -45,7 +45,18 @@ SOLVERS = ("ipopt",)
 
 
 def wrap_angle(a: Any) -> Any:
-    """Wrap angles (rad) to [-pi, pi)."""
+    """Wrap angles to [-pi, pi).
+
+    Parameters
+    ----------
+    a : float or array
+        Angles in rad.
+
+    Returns
+    -------
+    ndarray
+        The same angles in [-pi, pi) rad.
+    """
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
@@ -93,7 +104,13 @@ class MPCConfig:
     solver: str = "ipopt"
 
     def validate(self, vessel: Vessel) -> None:
-        """Raise :class:`ConfigError` for settings that cannot work with ``vessel``."""
+        """Raise :class:`ConfigError` for settings that cannot work with a vessel.
+
+        Parameters
+        ----------
+        vessel : Vessel
+            The vessel the NMPC is for (number of thrusters).
+        """
         if not (isinstance(self.horizon, int) and 1 <= self.horizon <= 500):
             raise ConfigError(f"horizon must be an integer in [1, 500], got {self.horizon!r}")
         if not (math.isfinite(self.dt) and 0 < self.dt <= 10):
@@ -109,7 +126,20 @@ class MPCConfig:
             raise ConfigError(f"unknown solver {self.solver!r} (choose from {', '.join(SOLVERS)})")
 
     def weights(self, vessel: Vessel) -> tuple[np.ndarray, np.ndarray]:
-        """Diagonal weights ``(Q (6,), R (m,))`` for ``vessel``."""
+        """Diagonal stage weights for a vessel.
+
+        Parameters
+        ----------
+        vessel : Vessel
+            The vessel (its number of thrusters sets the size of R).
+
+        Returns
+        -------
+        Q : (6,) ndarray
+            Error-state weights.
+        R : (m,) ndarray
+            Thrust weights in 1/N^2.
+        """
         R = self.R if self.R is not None else (0.01,) * vessel.n_thrusters
         return np.asarray(self.Q, dtype=float), np.asarray(R, dtype=float)
 
@@ -342,7 +372,18 @@ class NodeMPC:
                          slack_max=slack, iterations=int(stats.get("iter_count", 0)))
 
     def fallback(self, x: np.ndarray) -> np.ndarray:
-        """Input to apply after a failed solve: the next input of the last good plan (N)."""
+        """Input to apply after a failed solve: the next input of the last good plan.
+
+        Parameters
+        ----------
+        x : (6,) array
+            Current state (m, m, rad, m/s, m/s, rad/s); pinned as the first stage of the shifted plan.
+
+        Returns
+        -------
+        (m,) ndarray
+            Thruster forces in N (zero when there is no plan yet).
+        """
         if self._warm is None:
             return np.zeros(self.vessel.n_thrusters)
         self._warm = _Warm(self._shift(self._warm.w, np.asarray(x, dtype=float)))
@@ -350,5 +391,18 @@ class NodeMPC:
         return U[0].copy()
 
     def predict(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """One step of the prediction model: the state after ``dt`` under constant ``F`` (N)."""
+        """One step of the prediction model.
+
+        Parameters
+        ----------
+        x : (6,) array
+            State (m, m, rad, m/s, m/s, rad/s).
+        F : (m,) array
+            Thruster forces in N, held over the interval.
+
+        Returns
+        -------
+        (6,) ndarray
+            The predicted state after ``dt``.
+        """
         return np.array(self._step(x, F)).ravel()

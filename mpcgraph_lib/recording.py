@@ -41,7 +41,18 @@ _COLORS = {
 
 
 def hull_outline(length: float, beam: float) -> np.ndarray:
-    """(6, 2) closed outline of a pointed hull in the body frame (x forward), m."""
+    """Closed outline of a pointed hull in the body frame (x forward).
+
+    Parameters
+    ----------
+    length, beam : float
+        Hull length and beam in m.
+
+    Returns
+    -------
+    (6, 2) ndarray
+        Outline vertices in m.
+    """
     L, B = length / 2, beam / 2
     return np.array([[L, 0.0], [0.4 * L, B], [-L, B], [-L, -B], [0.4 * L, -B], [L, 0.0]])
 

@@ -97,7 +97,17 @@ SCENARIOS: dict[str, Scenario] = {
 
 
 def get_scenario(name: str) -> Scenario:
-    """The built-in scenario ``name`` (``"fully-actuated"`` or ``"differential"``)."""
+    """A built-in scenario.
+
+    Parameters
+    ----------
+    name : str
+        ``"fully-actuated"`` or ``"differential"``.
+
+    Returns
+    -------
+    Scenario
+    """
     try:
         return SCENARIOS[name]
     except KeyError:
@@ -130,5 +140,17 @@ def custom_scenario(map_name: str, vessel_name: str, start: tuple[float, float, 
 
 
 def mpc_weights(vessel: Vessel, config: MPCConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Diagonal ``(Q, R)`` of the NMPC stage cost for ``vessel`` (defaults of :class:`MPCConfig`)."""
+    """Diagonal stage weights of the NMPC for a vessel.
+
+    Parameters
+    ----------
+    vessel : Vessel
+    config : MPCConfig, optional
+        Default: the defaults of :class:`MPCConfig`.
+
+    Returns
+    -------
+    Q : (6,) ndarray
+    R : (m,) ndarray
+    """
     return (config or MPCConfig()).weights(vessel)

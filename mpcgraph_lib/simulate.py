@@ -84,7 +84,20 @@ class Mission:
         return 0.5 * self.policy.goal_side
 
     def plant_step(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """Integrate the plant over one control interval under constant thrust ``F`` (N)."""
+        """Integrate the plant over one control interval (zero-order hold).
+
+        Parameters
+        ----------
+        x : (6,) array
+            State ``[x, y, psi, u, v, r]`` in m, m, rad, m/s, m/s, rad/s.
+        F : (m,) array
+            Applied thruster forces in N.
+
+        Returns
+        -------
+        (6,) ndarray
+            The state after ``dt`` (``plant_substeps`` RK4 steps).
+        """
         if self._plant is None:
             import casadi as ca
 
@@ -126,7 +139,20 @@ class ActuatorNoise:
         return 10 ** (self.snr / 10) if self.snr_db else float(self.snr)
 
     def apply(self, F_cmd: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Applied forces ``sat(F_cmd + w)`` in N, ``w ~ N(0, mean(F_cmd^2) / SNR)``."""
+        """Applied forces ``sat(F_cmd + w)`` with ``w ~ N(0, mean(F_cmd^2) / SNR)``.
+
+        Parameters
+        ----------
+        F_cmd : (m,) array
+            Commanded thruster forces in N.
+        rng : numpy.random.Generator
+            Source of the noise.
+
+        Returns
+        -------
+        (m,) ndarray
+            Applied forces in N, within ``[-saturation, saturation]``.
+        """
         sigma = math.sqrt(float(np.mean(F_cmd ** 2)) / self.snr_linear)
         w = rng.standard_normal(F_cmd.shape) * sigma
         return np.clip(F_cmd + w, -self.saturation, self.saturation)
@@ -352,7 +378,14 @@ def violations(run: Run, mission: Mission, tol: float = VIOLATION_TOL) -> dict[s
 
     ``rect``: steps whose next position leaves the node the MPC planned for (20a); ``u`` and
     ``r``: logged states outside the surge and yaw-rate bounds (20b-c); ``F``: commanded forces
-    outside the thrust bounds (20d).  ``tol`` is in the constraint's own unit (m, m/s, rad/s, N).
+    outside the thrust bounds (20d).
+
+    Parameters
+    ----------
+    run : Run
+    mission : Mission
+    tol : float, optional
+        Tolerance in each constraint's own unit (m, m/s, rad/s, N).
 
     Returns
     -------
