@@ -174,7 +174,23 @@ def draw_rects(ax: Axes, rects: Any, **style: Any) -> PatchCollection:
 
 
 def savefig(fig: Figure, folder: str | Path, name: str, dpi: int = 150) -> Path:
-    """Save ``fig`` as ``folder/name`` (PNG, ``dpi``, tight bounding box) and return the path."""
+    """Save a figure as a PNG with a tight bounding box.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    folder : str or pathlib.Path
+        Destination folder (created).
+    name : str
+        File name, e.g. ``"fig07c_trajectory.png"``.
+    dpi : int, optional
+        Resolution in dots per inch.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
     path = Path(folder) / name
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
@@ -688,4 +704,469 @@ def fig_node_counts(counts_by_map: Mapping[str, Sequence[int]],
         ax.set_ylabel("number of seeds")
         ax.set_title(f"{name}: nodes over {len(c)} sampler seeds")
         ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
+    return fig
+
+
+# ---------------------------------------------------------------------------------------
+# Fig. 7(c-e), 9(d-f): one closed-loop run
+#
+# =========================  ===============================================================
+# function                   paper figure
+# =========================  ===============================================================
+# :func:`fig_trajectory`     Fig. 7(c), Fig. 9(d): trajectory, reference points, +x_t arrows
+# :func:`fig_forces`         Fig. 7(d), Fig. 9(e): thruster forces with their bounds
+# :func:`fig_speeds`         Fig. 7(e), Fig. 9(f): surge speed and yaw rate with their bounds
+# :func:`fig_terminal_region`  terminal region Omega_alpha (eq. 10) and condition (12)
+# :func:`fig_terminal_decay`   x^T P x and inputs under u = K x from the boundary of Omega_alpha
+# =========================  ===============================================================
+
+__all__ += ["PAPER_MPC_CPU_S", "fig_trajectory", "fig_forces", "fig_speeds", "fig_terminal_region",
+            "fig_terminal_decay", "ellipse_projection"]
+
+#: Mean MPC CPU time per iteration reported by the paper (MATLAB, Intel i7 2.4 GHz):
+#: Sec. V.A.1 ("t_CPU = 0.021 s", fully actuated) and Sec. V.B.1 ("t_CPU = 0.28 s", differential).
+PAPER_MPC_CPU_S: dict[str, float] = {"fully-actuated": 0.021, "differential": 0.28}
+
+TRAJ_GREEN = "#1a9641"
+REF_ORANGE = "#ff8c00"
+BOUND_DARK = "0.15"
+R_BOUND_GREEN = "#2ca02c"
+THRUSTER_COLORS = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+
+
+def _input_time(run: Any) -> np.ndarray:
+    """Times (s) for a zero-order-hold step plot of the ``steps`` inputs: ``t_0 .. t_K``."""
+    return np.asarray(run.t, dtype=float)[: run.steps + 1]
+
+
+def _held(values: np.ndarray) -> np.ndarray:
+    """Inputs held over ``[t_k, t_k+1)``, with the last value repeated for ``steps-post`` plots."""
+    v = np.asarray(values, dtype=float)
+    return np.concatenate([v, v[-1:]]) if len(v) else v
+
+
+def fig_trajectory(mission: Any, run: Any, *, ax: Axes | None = None, ref_color: str = REF_PINK,
+                   panel: str = "", title: str | None = None, arrow_length: float | None = None,
+                   show_graph: bool = False, inset: bool = True, inset_half_width: float | None = None) -> Figure:
+    """Fig. 7(c) / Fig. 9(d): the trajectory over the route, reference points and target frames.
+
+    Parameters
+    ----------
+    mission : simulate.Mission
+        Its map, graph and policy (``policy.route``, ``policy.route_refs()``, ``policy.rects``).
+    run : simulate.Run
+        The closed-loop run; ``run.X[:, :2]`` are the positions in m.
+    ax : matplotlib.axes.Axes, optional
+        Draw into these axes instead of a new figure.
+    ref_color : str, optional
+        Colour of the reference points: pink in Fig. 7(c) (default), orange in Fig. 9(d)
+        (:data:`REF_ORANGE`).
+    panel : str, optional
+        Panel letter prefix, e.g. ``"(c)"``.
+    title : str, optional
+        Axes title; default states the outcome and the simulated time.
+    arrow_length : float, optional
+        Length of the red ``+x_t`` arrows in m; default 5 % of the longer workspace side.
+    show_graph : bool, optional
+        Also draw every node of the graph, faintly.
+    inset : bool, optional
+        Add a magnified inset around the goal square (it is about 24 times smaller than a node).
+    inset_half_width : float, optional
+        Half width of the inset window in m; default 4 goal-square sides.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Map (obstacles grey), route rectangles (orange), trajectory (green), reference points,
+        ``+x_t`` arrows (red), start (black circle), goal square (black outline) and goal point;
+        axes in m, equal aspect.
+    """
+    m, pol = mission.map, mission.policy
+    fig, ax = _new_map_axes(ax, m, size=6.6)
+
+    refs, heads = pol.route_refs()
+    xmin, ymin, xmax, ymax = m.bounds
+    L = arrow_length if arrow_length is not None else 0.05 * max(xmax - xmin, ymax - ymin)
+
+    def draw(a: Axes, lw_scale: float = 1.0, ms_scale: float = 1.0, length: float = L) -> None:
+        draw_map(a, m)
+        if show_graph:
+            draw_rects(a, mission.graph.rects, facecolor="none", edgecolor="0.8", linewidth=0.4, zorder=1.5)
+        body = [i for i in pol.route if i != pol.goal_id]
+        draw_rects(a, pol.rects[body], facecolor=(0.96, 0.64, 0.35, 0.16), edgecolor=ROUTE_EDGE,
+                   linewidth=0.8 * lw_scale, zorder=2)
+        draw_rects(a, pol.rects[pol.goal_id], facecolor=(0.0, 0.0, 0.0, 0.06), edgecolor="k",
+                   linewidth=1.3 * lw_scale, zorder=4)
+        a.plot(run.X[:, 0], run.X[:, 1], "-", color=TRAJ_GREEN, lw=1.8 * lw_scale, zorder=5)
+        a.plot(refs[:, 0], refs[:, 1], "o", color=ref_color, mec="k", mew=0.5, ms=4.5 * ms_scale, zorder=6,
+               linestyle="none")
+        a.quiver(refs[:, 0], refs[:, 1], length * np.cos(heads), length * np.sin(heads), angles="xy",
+                 scale_units="xy", scale=1.0, color=ARROW_RED, width=0.005, headwidth=4, headlength=5, zorder=7)
+        a.plot(run.X[0, 0], run.X[0, 1], "o", color="k", ms=6, zorder=8, linestyle="none")
+        a.plot(*pol.goal, "*", color="gold", mec="k", mew=0.6, ms=10 * ms_scale, zorder=8, linestyle="none")
+
+    draw(ax)
+    # legend proxies
+    ax.plot([], [], "-", color=TRAJ_GREEN, lw=1.8, label="trajectory")
+    ax.plot([], [], "o", color=ref_color, mec="k", mew=0.5, ms=5, linestyle="none", label="reference points")
+    ax.plot([], [], linestyle="none", marker=r"$\rightarrow$", color=ARROW_RED, ms=12, label=r"target frame $+x_t$")
+    ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.5), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
+    ax.plot([], [], "s", color="white", mec="k", mew=1.3, ms=8, linestyle="none",
+            label=f"goal square (side {pol.goal_side:.2f} m)")
+    ax.plot([], [], "*", color="gold", mec="k", ms=10, linestyle="none", label="goal point")
+    ax.plot([], [], "o", color="k", ms=6, linestyle="none", label="start")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    if inset:
+        hw = inset_half_width if inset_half_width is not None else 4.0 * pol.goal_side
+        gx, gy = float(pol.goal[0]), float(pol.goal[1])
+        axi = ax.inset_axes((1.10, 0.0, 0.42, 0.42))
+        draw(axi, lw_scale=1.2, ms_scale=0.7, length=min(L, 0.3 * hw))
+        axi.set_xlim(gx - hw, gx + hw)
+        axi.set_ylim(gy - hw, gy + hw)
+        axi.set_aspect("equal", adjustable="box")
+        axi.tick_params(labelsize=7)
+        axi.set_xlabel("")
+        axi.set_ylabel("")
+        axi.set_title("near the goal (magnified; x, y in m)", fontsize=8)
+        ax.add_patch(Rectangle((gx - hw, gy - hw), 2 * hw, 2 * hw, fill=False, edgecolor="0.3", linestyle=":",
+                               linewidth=1.0, zorder=9))
+    if title is None:
+        outcome = "goal reached" if run.success else f"failed ({run.reason})"
+        title = f"trajectory: {outcome} after {run.sim_time:.1f} s"
+    ax.set_title(f"{panel} {title}".strip())
+    return fig
+
+
+def fig_forces(mission: Any, run: Any, *, which: str = "applied", panel: str = "",
+               title: str | None = None) -> Figure:
+    """Fig. 7(d) / Fig. 9(e): thruster forces ``F_j`` versus time with the thrust bounds.
+
+    One stacked panel per thruster (shared time axis); the forces are drawn as held over each
+    control interval (zero-order hold) and the vessel's bounds ``F_min``, ``F_max`` as dark
+    dashed lines.
+
+    Parameters
+    ----------
+    mission : simulate.Mission
+        Its vessel (``thruster_names``, ``bounds.F_min``, ``bounds.F_max`` in N).
+    run : simulate.Run
+        The run; ``run.F_applied`` or ``run.F_cmd`` in N.
+    which : {"applied", "cmd"}, optional
+        Plot the forces applied to the plant (equal to the commanded ones in a noise-free run)
+        or those computed by the MPC.
+    panel : str, optional
+        Panel letter prefix for the title, e.g. ``"(d)"``.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Axes ``t [s]`` and ``F_j [N]``.
+    """
+    if which not in ("applied", "cmd"):
+        raise ValueError(f"which must be 'applied' or 'cmd', got {which!r}")
+    v = mission.vessel
+    b = v.bounds
+    F = run.F_applied if which == "applied" else run.F_cmd
+    t = _input_time(run)
+    m = v.n_thrusters
+    fig, axs = plt.subplots(m, 1, figsize=(8.8, 1.45 * m + 1.0), sharex=True, layout="constrained",
+                            squeeze=False)
+    span = b.F_max - b.F_min
+    for j, ax in enumerate(axs[:, 0]):
+        name = v.thruster_names[j]
+        ax.plot(t, _held(F[:, j]), drawstyle="steps-post", color=THRUSTER_COLORS[j % len(THRUSTER_COLORS)],
+                lw=1.1, label=f"{name} ({which})")
+        for bound in (b.F_min, b.F_max):
+            ax.axhline(bound, color=BOUND_DARK, ls="--", lw=1.1)
+        ax.set_ylim(b.F_min - 0.12 * span, b.F_max + 0.12 * span)
+        ax.set_ylabel(f"${name[0]}_{{{name[1:]}}}$ [N]" if name[1:].isdigit() else f"{name} [N]")
+        ax.grid(alpha=0.3)
+    axs[-1, 0].set_xlabel("t [s]")
+    axs[-1, 0].set_xlim(t[0], t[-1])
+    for ax in axs[:, 0]:
+        ax.plot([], [], color=BOUND_DARK, ls="--", label=f"bounds {b.F_min:g}, {b.F_max:g} N")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    if title is None:
+        title = f"{'applied' if which == 'applied' else 'commanded'} thruster forces"
+    fig.suptitle(f"{panel} {title}".strip(), fontsize=11)
+    return fig
+
+
+def fig_speeds(mission: Any, run: Any, *, panel: str = "", title: str | None = None,
+               show_sway: bool = False) -> Figure:
+    """Fig. 7(e) / Fig. 9(f): surge speed ``u`` and yaw rate ``r`` versus time with their bounds.
+
+    Parameters
+    ----------
+    mission : simulate.Mission
+        Its vessel's bounds (``u_min, u_max`` in m/s, ``r_min, r_max`` in rad/s).
+    run : simulate.Run
+        The run; ``run.X[:, 3]`` is ``u`` (m/s), ``run.X[:, 5]`` is ``r`` (rad/s).
+    panel : str, optional
+        Panel letter prefix for the title, e.g. ``"(e)"``.
+    title : str, optional
+        Figure title.
+    show_sway : bool, optional
+        Also draw the sway speed ``v`` (m/s) in the upper panel (not in the paper's figure).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two stacked panels sharing ``t [s]``: ``u [m/s]`` with black dashed bounds and
+        ``r [rad/s]`` with green dashed bounds, as in the paper.
+    """
+    b = mission.vessel.bounds
+    t = np.asarray(run.t, dtype=float)
+    fig, (au, ar) = plt.subplots(2, 1, figsize=(8.8, 4.6), sharex=True, layout="constrained")
+    au.plot(t, run.X[:, 3], color="#1f77b4", lw=1.3, label="surge speed $u$")
+    if show_sway:
+        au.plot(t, run.X[:, 4], color="0.55", lw=1.0, label="sway speed $v$")
+    for bound in (b.u_min, b.u_max):
+        au.axhline(bound, color="k", ls="--", lw=1.1)
+    au.plot([], [], color="k", ls="--", label=f"$u$ bounds\n{b.u_min:g}, {b.u_max:g} m/s")
+    su = b.u_max - b.u_min
+    au.set_ylim(b.u_min - 0.1 * su, b.u_max + 0.1 * su)
+    au.set_ylabel("u [m/s]")
+    au.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    au.grid(alpha=0.3)
+    ar.plot(t, run.X[:, 5], color="#d62728", lw=1.3, label="yaw rate $r$")
+    for bound in (b.r_min, b.r_max):
+        ar.axhline(bound, color=R_BOUND_GREEN, ls="--", lw=1.1)
+    ar.plot([], [], color=R_BOUND_GREEN, ls="--", label=f"$r$ bounds\n{b.r_min:g}, {b.r_max:g} rad/s")
+    sr = b.r_max - b.r_min
+    ar.set_ylim(b.r_min - 0.1 * sr, b.r_max + 0.1 * sr)
+    ar.set_ylabel("r [rad/s]")
+    ar.set_xlabel("t [s]")
+    ar.set_xlim(t[0], t[-1])
+    ar.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    ar.grid(alpha=0.3)
+    if title is None:
+        title = "surge speed and yaw rate"
+    fig.suptitle(f"{panel} {title}".strip(), fontsize=11)
+    return fig
+
+
+# ---------------------------------------------------------------------------------------
+# terminal ingredients (notebook 03)
+
+STATE_LABELS = (r"$x_e$ [m]", r"$y_e$ [m]", r"$\psi_e$ [rad]", r"$u$ [m/s]", r"$v$ [m/s]", r"$r$ [rad/s]")
+
+
+def ellipse_projection(P: np.ndarray, level: float, idx: Sequence[int], n: int = 241) -> np.ndarray:
+    """Boundary of the projection (shadow) of ``{x : x^T P x <= level}`` onto coordinates ``idx``.
+
+    The projection of the ellipsoid onto a coordinate plane is the ellipse
+    ``{z : z^T S^{-1} z <= level}`` with ``S = (P^{-1})[idx, idx]``.
+
+    Parameters
+    ----------
+    P : (n, n) ndarray
+        Symmetric positive definite matrix.
+    level : float
+        Level of the ellipsoid.
+    idx : sequence of two int
+        The two coordinates kept.
+    n : int, optional
+        Number of boundary points.
+
+    Returns
+    -------
+    (n, 2) ndarray
+        Closed boundary polyline in the units of the kept coordinates.
+    """
+    i = list(idx)
+    S = np.linalg.inv(P)[np.ix_(i, i)]
+    L = np.linalg.cholesky(S)
+    th = np.linspace(0.0, 2 * np.pi, n)
+    return math.sqrt(level) * (np.column_stack([np.cos(th), np.sin(th)]) @ L.T)
+
+
+def fig_terminal_region(ti: Any, vessel: Any, *, n_rays: int = 2000, seed: int = 1,
+                        levels: np.ndarray | None = None, n_show: int = 40,
+                        extra_rays: np.ndarray | None = None, extra_label: str = "given ray") -> Figure:
+    """The terminal region ``Omega_alpha`` (10) and the Chen–Allgöwer condition behind ``alpha``.
+
+    Panels (a) and (b): projections (shadows) of ``Omega_alpha`` and ``Omega_alpha_1`` onto the
+    ``(x_e, y_e)`` and ``(u, r)`` planes; (b) also shows the ``u`` and ``r`` bounds, the yaw-rate
+    bound being the one that fixes ``alpha_1``.  Panel (c): along ``n_rays`` random rays
+    ``x = sqrt(c) d`` (``d^T P d = 1``), the normalised condition value
+    ``g(x) / (x^T P x)`` with ``g(x) = x^T P phi(x) - kappa x^T P x`` (1/s) versus the level
+    ``c = x^T P x``: the maximum over the rays, ``n_show`` single rays, and the levels
+    ``alpha`` and ``alpha_1``.  Condition (12) requires ``g <= 0`` on all of ``Omega_alpha``;
+    for small ``c`` the value tends to ``-kappa`` (the linear part).
+
+    Parameters
+    ----------
+    ti : terminal.TerminalIngredients
+        ``K``, ``P``, ``kappa``, ``alpha_1``, ``alpha``.
+    vessel : Vessel
+        The vessel (nonlinear dynamics and bounds).
+    n_rays : int, optional
+        Number of random rays in panel (c).
+    seed : int, optional
+        Seed of the rays (use one different from the library's sample to see fresh rays).
+    levels : (k,) array_like, optional
+        Levels of panel (c); default logarithmic from ``alpha / 100`` to ``4 alpha_1``.
+    n_show : int, optional
+        Rays drawn individually in panel (c).
+    extra_rays : (k, 6) ndarray, optional
+        Further ray directions (any length; normalised to ``d^T P d = 1``) drawn in red in
+        panel (c), e.g. the worst direction found by a local search.
+    extra_label : str, optional
+        Legend label of ``extra_rays``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .terminal import ca_condition
+
+    P, a, a1, kap = ti.P, float(ti.alpha), float(ti.alpha_1), float(ti.kappa)
+    b = vessel.bounds
+    fig, axs = plt.subplots(1, 3, figsize=(14.5, 4.6), layout="constrained")
+    for ax, idx, name in ((axs[0], (0, 1), "(a) position error"), (axs[1], (3, 5), "(b) surge speed and yaw rate")):
+        for lev, color, lab, ls in ((a1, "#6a3d9a", r"$\Omega_{\alpha_1}$", "--"), (a, "#1f5fa8", r"$\Omega_\alpha$", "-")):
+            e = ellipse_projection(P, lev, idx)
+            ax.fill(e[:, 0], e[:, 1], color=color, alpha=0.12 if ls == "-" else 0.05)
+            ax.plot(e[:, 0], e[:, 1], color=color, ls=ls, lw=1.6, label=f"{lab} (level {lev:.3g})")
+        ax.set_xlabel(STATE_LABELS[idx[0]])
+        ax.set_ylabel(STATE_LABELS[idx[1]])
+        ax.set_title(f"{name}: projection")
+        ax.grid(alpha=0.3)
+        ax.set_aspect("equal", adjustable="datalim")
+    # bounds in (u, r): the view is the shadow of Omega_alpha_1 with a margin; bounds inside it are drawn
+    ax = axs[1]
+    e1 = ellipse_projection(P, a1, (3, 5))
+    ext_u = 1.3 * float(np.max(np.abs(e1[:, 0])))
+    ext_r = 1.3 * float(np.max(np.abs(e1[:, 1])))
+    for rb in (b.r_min, b.r_max):
+        if abs(rb) < ext_r:
+            ax.axhline(rb, color=R_BOUND_GREEN, ls="--", lw=1.2)
+    if min(abs(b.r_min), abs(b.r_max)) < ext_r:
+        ax.plot([], [], color=R_BOUND_GREEN, ls="--", label=f"$r$ bounds {b.r_min:g}, {b.r_max:g} rad/s")
+    for ub in (b.u_min, b.u_max):
+        if abs(ub) < ext_u:
+            ax.axvline(ub, color="k", ls="--", lw=1.2)
+    if min(abs(b.u_min), abs(b.u_max)) < ext_u:
+        ax.plot([], [], color="k", ls="--", label=f"$u$ bounds {b.u_min:g}, {b.u_max:g} m/s")
+    else:
+        ax.text(0.02, 0.02, f"$u$ bounds {b.u_min:g}, {b.u_max:g} m/s: outside the view", transform=ax.transAxes,
+                fontsize=8, color="0.3", ha="left", va="bottom")
+    ax.set_xlim(-ext_u, ext_u)
+    ax.set_ylim(-ext_r, ext_r)
+    ax.set_aspect("auto")
+    for ax in axs[:2]:
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    # (c) condition along rays
+    rng = np.random.default_rng(seed)
+    z = rng.standard_normal((n_rays, P.shape[0]))
+    d = z / np.sqrt(np.einsum("ij,jk,ik->i", z, P, z))[:, None]
+    lv = np.geomspace(a / 100, 4 * a1, 120) if levels is None else np.asarray(levels, dtype=float)
+    A_K = ti.A + ti.B @ ti.K
+    vals = np.empty((len(lv), n_rays))
+    for k, c in enumerate(lv):
+        vals[k] = ca_condition(vessel, ti.K, A_K, P, kap, math.sqrt(c) * d) / c
+    ax = axs[2]
+    for j in range(min(n_show, n_rays)):
+        ax.plot(lv, vals[:, j], color="0.7", lw=0.6, zorder=1)
+    ax.plot([], [], color="0.7", lw=0.6, label=f"{min(n_show, n_rays)} single rays")
+    ax.plot(lv, vals.max(axis=1), color="k", lw=2.0, zorder=3, label=f"max over {n_rays} random rays")
+    if extra_rays is not None:
+        e = np.atleast_2d(np.asarray(extra_rays, dtype=float))
+        e = e / np.sqrt(np.einsum("ij,jk,ik->i", e, P, e))[:, None]
+        ev = np.array([ca_condition(vessel, ti.K, A_K, P, kap, math.sqrt(c) * e) / c for c in lv])
+        for j in range(len(e)):
+            ax.plot(lv, ev[:, j], color="#e6550d", lw=2.0, ls="-.", zorder=4, label=extra_label if j == 0 else None)
+    ax.axhline(0.0, color=ARROW_RED, lw=1.2, zorder=2, label="condition limit 0")
+    ax.axhline(-kap, color="0.4", ls=":", lw=1.2, label=rf"$-\kappa$ = {-kap:.3f} 1/s")
+    ax.axvline(a, color="#1f5fa8", lw=1.4, label=rf"$\alpha$ = {a:.3g}")
+    ax.axvline(a1, color="#6a3d9a", ls="--", lw=1.4, label=rf"$\alpha_1$ = {a1:.3g}")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"level $c = \tilde x^\top P \tilde x$")
+    ax.set_ylabel(r"$(\tilde x^\top P\varphi(\tilde x) - \kappa\, \tilde x^\top P \tilde x)\,/\,c$ [1/s]")
+    ax.set_title("(c) Chen–Allgöwer condition along rays")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    return fig
+
+
+def fig_terminal_decay(t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: Any, vessel: Any) -> Figure:
+    """Invariance of ``Omega_alpha`` and the cost bound (12) under ``F = K x~`` (nonlinear vessel).
+
+    Parameters
+    ----------
+    t : (n,) ndarray
+        Times in s (uniform or not).
+    X : (k, n, 6) ndarray
+        ``k`` trajectories of the error state ``[x_e, y_e, psi_e, u, v, r]`` (m, m, rad, m/s,
+        m/s, rad/s), started on the boundary of ``Omega_alpha``.
+    F : (k, n, m) ndarray
+        The forces ``K x~`` along them in N.
+    ti : terminal.TerminalIngredients
+        ``P``, ``Q``, ``R``, ``alpha``.
+    vessel : Vessel
+        For the thrust bounds and thruster names.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        (a) ``x~^T P x~ / alpha`` versus time (log scale); (b) the range of each thruster force
+        over the runs, with the bounds (or a note when they lie outside the view); (c) the cost accumulated over ``[0, t_end]``,
+        ``J = int (x~^T Q x~ + F^T R F) dt`` (trapezoid rule), divided by ``x~_0^T P x~_0``:
+        eq. (12) requires this ratio to be at most 1.
+    """
+    b = vessel.bounds
+    V = np.einsum("knj,jl,knl->kn", X, ti.P, X)
+    stage = np.einsum("knj,jl,knl->kn", X, ti.Q, X) + np.einsum("knj,jl,knl->kn", F, ti.R, F)
+    J = np.sum(0.5 * (stage[:, 1:] + stage[:, :-1]) * np.diff(t)[None, :], axis=1)
+    ratio = J / V[:, 0]
+    fig, (av, af, aj) = plt.subplots(1, 3, figsize=(15, 4.2), layout="constrained",
+                                     gridspec_kw={"width_ratios": [1.0, 1.0, 0.7]})
+    for k in range(len(X)):
+        av.plot(t, V[k] / ti.alpha, color="#1f5fa8", lw=0.8, alpha=0.5)
+    av.plot([], [], color="#1f5fa8", lw=0.8, label=f"{len(X)} runs from $\\partial\\Omega_\\alpha$")
+    av.axhline(1.0, color=ARROW_RED, lw=1.0, label=r"boundary $\tilde x^\top P \tilde x = \alpha$")
+    av.set_yscale("log")
+    av.set_xlabel("t [s]")
+    av.set_ylabel(r"$\tilde x^\top P \tilde x \,/\, \alpha$")
+    av.set_title(r"(a) $\tilde x^\top P \tilde x$ under $F = K\tilde x$")
+    av.set_xlim(t[0], t[-1])
+    av.grid(alpha=0.3, which="both")
+    av.legend(fontsize=8, loc="lower left")
+    m = F.shape[2]
+    for j in range(m):
+        color = THRUSTER_COLORS[j % len(THRUSTER_COLORS)]
+        lo, hi = F[:, :, j].min(axis=0), F[:, :, j].max(axis=0)
+        af.fill_between(t, lo, hi, color=color, alpha=0.18, lw=0)
+        af.plot(t, lo, color=color, lw=0.9)
+        af.plot(t, hi, color=color, lw=0.9, label=f"{vessel.thruster_names[j]}: range over runs")
+    fmax = float(np.max(np.abs(F)))
+    view = max(1.25 * fmax, 1e-9)
+    inside_view = [bd for bd in (b.F_min, b.F_max) if abs(bd) <= view]
+    for bound in inside_view:
+        af.axhline(bound, color=BOUND_DARK, ls="--", lw=1.1)
+    if inside_view:
+        af.plot([], [], color=BOUND_DARK, ls="--", label=f"bounds {b.F_min:g}, {b.F_max:g} N")
+        view = max(view, 1.08 * max(abs(b.F_min), abs(b.F_max)))
+    else:
+        af.text(0.02, 0.02, f"thrust bounds {b.F_min:g}, {b.F_max:g} N lie outside the view "
+                f"(max |F| = {fmax:.2f} N)", transform=af.transAxes, fontsize=8, color="0.2", ha="left", va="bottom")
+    af.set_ylim(-view, view)
+    af.set_xlim(t[0], min(t[-1], 10.0))
+    af.set_xlabel("t [s]")
+    af.set_ylabel("F [N]")
+    af.set_title(r"(b) thruster forces $F = K\tilde x$")
+    af.grid(alpha=0.3)
+    af.legend(fontsize=8, ncol=2, loc="upper right")
+    aj.hist(ratio, bins=20, color="#9ecae1", edgecolor=NODE_EDGE)
+    aj.yaxis.set_major_locator(MaxNLocator(integer=True))
+    aj.axvline(1.0, color=ARROW_RED, lw=1.2, label="bound (12): 1")
+    aj.set_xlim(min(0.0, float(ratio.min())), max(1.1, 1.05 * float(ratio.max())))
+    aj.set_xlabel(r"$J_{[0,t_{end}]} \,/\, \tilde x_0^\top P \tilde x_0$")
+    aj.set_ylabel("number of runs")
+    aj.set_title(f"(c) cost bound (12), max {float(ratio.max()):.3f}")
+    aj.legend(fontsize=8, loc="upper left")
+    aj.grid(alpha=0.3)
     return fig
