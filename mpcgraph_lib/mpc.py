@@ -27,9 +27,14 @@ falls back on the shifted previous plan.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import shutil
+import subprocess
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -38,10 +43,10 @@ from .errors import ConfigError
 from .terminal import TerminalIngredients
 from .vessels import CASADI, Vessel, rk4_step, state_derivative
 
-__all__ = ["MPCConfig", "MPCResult", "NodeMPC", "SOLVERS", "wrap_angle"]
+__all__ = ["MPCConfig", "MPCResult", "NodeMPC", "SOLVERS", "wrap_angle", "compile_cached"]
 
 #: Solver configurations understood by :class:`NodeMPC`.
-SOLVERS = ("ipopt",)
+SOLVERS = ("rti", "ipopt")
 
 
 def wrap_angle(a: Any) -> Any:
@@ -87,8 +92,19 @@ class MPCConfig:
         Quadratic penalty on constraint slacks.
     rk4_substeps : int
         RK4 steps per sampling interval in the prediction model.
+    margin : tuple of float
+        Tightening of the rectangle (m), surge (m/s) and yaw-rate (rad/s) constraints inside the
+        NMPC, so that the plant keeps the true constraints despite the one-step linearisation of
+        the real-time iteration and the coarser prediction integrator.
+    rti_iterations : int
+        SQP iterations per sample of the real-time iteration (1 = classic RTI).
+    rti_switch_iterations : int
+        SQP iterations in the sample where the node (rectangle and target) changes, since the
+        shifted previous plan is then far from the new problem's solution.
     solver : str
-        One of :data:`SOLVERS`.
+        One of :data:`SOLVERS`: ``"rti"`` (real-time iteration: one Gauss–Newton SQP step per
+        sample, QP by HPIPM, linearisation compiled to C) or ``"ipopt"`` (the full NLP solved
+        to convergence, warm-started).
     """
 
     horizon: int = 20
@@ -101,7 +117,10 @@ class MPCConfig:
     soft_l1: float = 1.0e3
     soft_l2: float = 1.0e2
     rk4_substeps: int = 1
-    solver: str = "ipopt"
+    margin: tuple[float, float, float] = (0.02, 0.01, 0.02)
+    rti_iterations: int = 1
+    rti_switch_iterations: int = 4
+    solver: str = "rti"
 
     def validate(self, vessel: Vessel) -> None:
         """Raise :class:`ConfigError` for settings that cannot work with a vessel.
@@ -115,6 +134,8 @@ class MPCConfig:
             raise ConfigError(f"horizon must be an integer in [1, 500], got {self.horizon!r}")
         if not (math.isfinite(self.dt) and 0 < self.dt <= 10):
             raise ConfigError(f"dt must be in (0, 10] s, got {self.dt!r}")
+        if len(self.margin) != 3 or min(self.margin) < 0:
+            raise ConfigError(f"margin must be 3 non-negative numbers (m, m/s, rad/s), got {self.margin!r}")
         if len(self.Q) != 6 or min(self.Q) < 0:
             raise ConfigError(f"Q must be 6 non-negative weights, got {self.Q!r}")
         R = self.weights(vessel)[1]
@@ -122,6 +143,10 @@ class MPCConfig:
             raise ConfigError(f"R must be {vessel.n_thrusters} positive weights, got {self.R!r}")
         if self.terminal not in ("lqr", "scaled-q"):
             raise ConfigError(f"terminal must be 'lqr' or 'scaled-q', got {self.terminal!r}")
+        if not (isinstance(self.rti_iterations, int) and isinstance(self.rti_switch_iterations, int)
+                and self.rti_iterations >= 1 and self.rti_switch_iterations >= 1):
+            raise ConfigError(f"rti_iterations and rti_switch_iterations must be positive integers, "
+                              f"got {self.rti_iterations!r}, {self.rti_switch_iterations!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"unknown solver {self.solver!r} (choose from {', '.join(SOLVERS)})")
 
@@ -185,8 +210,73 @@ class _Warm:
     lam_g: np.ndarray | None = None
 
 
+def _cache_dir() -> Path:
+    """Folder of compiled NMPC code (``MPCGRAPH_CACHE``, default ``~/.cache/mpcgraph``)."""
+    return Path(os.environ.get("MPCGRAPH_CACHE", Path.home() / ".cache" / "mpcgraph"))
+
+
+def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
+    """Compile a CasADi function to a shared library once, keyed by its code, and load it.
+
+    The C code of ``f`` is generated, hashed together with the compiler flags and the CasADi
+    version, and compiled with ``gcc`` into ``<cache>/<name>_<hash>.so`` (written to a temporary
+    name and renamed, so concurrent Monte Carlo workers can race safely).  Later processes load
+    the library without compiling.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        The function (SX, no external calls).
+    flags : tuple of str, optional
+        Compiler flags.
+
+    Returns
+    -------
+    casadi.Function
+        The compiled function, or ``f`` itself when no C compiler is available.
+    """
+    import casadi as ca
+
+    cg = ca.CodeGenerator(f.name(), {"with_header": False})
+    cg.add(f)
+    src = cg.dump()
+    key = hashlib.sha1((src + " ".join(flags) + ca.__version__).encode()).hexdigest()[:16]
+    cache = _cache_dir()
+    so = cache / f"{f.name()}_{key}.so"
+    if not so.exists():
+        cc = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
+        if cc is None:
+            return f
+        cache.mkdir(parents=True, exist_ok=True)
+        tag = f"{os.getpid()}_{time.monotonic_ns()}"
+        c_file = cache / f".{f.name()}_{key}_{tag}.c"
+        tmp_so = cache / f".{f.name()}_{key}_{tag}.so"
+        c_file.write_text(src)
+        try:
+            subprocess.run([cc, "-fPIC", "-shared", *flags, str(c_file), "-o", str(tmp_so), "-lm"],
+                           check=True, capture_output=True)
+            os.replace(tmp_so, so)
+        except (OSError, subprocess.CalledProcessError):
+            return f
+        finally:
+            c_file.unlink(missing_ok=True)
+            tmp_so.unlink(missing_ok=True)
+    return ca.external(f.name(), str(so))
+
+
+#: HPIPM settings: its default tolerances (1e-8) are never met on this QP, so it would always
+#: run to its iteration limit; 1e-6 residuals give about 11 interior-point iterations.
+_HPIPM = {"mode": "speed", "iter_max": 60, "res_g_max": 1e-6, "res_b_max": 1e-6, "res_d_max": 1e-6,
+          "res_m_max": 1e-6}
+
+
 class NodeMPC:
     """The NMPC of one vessel and configuration, built once and reused for every node.
+
+    The decision vector is ordered by stage, ``w = [x_0, u_0, x_1, u_1, ..., x_N]`` with
+    ``u_k = [F_k, s_k]`` (thrust and the four slacks), and the constraints by stage,
+    ``g = [gap_0, con_0, gap_1, con_1, ...]`` with ``gap_k = x_{k+1} - F(x_k, u_k)`` and ``con_k``
+    written in ``(x_k, u_k)`` only, so that HPIPM detects the optimal-control structure.
 
     Parameters
     ----------
@@ -206,25 +296,20 @@ class NodeMPC:
         cfg = config or MPCConfig()
         cfg.validate(vessel)
         self.vessel, self.config, self.terminal = vessel, cfg, terminal
-        N, nu = cfg.horizon, vessel.n_thrusters
+        N, nF, nx = cfg.horizon, vessel.n_thrusters, 6
         Qd, Rd = cfg.weights(vessel)
         if cfg.terminal == "lqr" and terminal is not None:
             P, alpha = terminal.P, terminal.alpha
         else:
             P, alpha = cfg.terminal_scale * np.diag(Qd), None
+        use_set = alpha is not None and cfg.terminal_set
         self.P, self.alpha = P, alpha
         b = vessel.bounds
-        nx = 6
-        x = ca.SX.sym("x", nx)
-        F = ca.SX.sym("F", nu)
+        xs = ca.SX.sym("x", nx)
+        Fs = ca.SX.sym("F", nF)
         f = lambda xx, FF: state_derivative(vessel, xx, FF, CASADI)  # noqa: E731
-        step = ca.Function("step", [x, F], [rk4_step(f, x, F, cfg.dt, cfg.rk4_substeps)])
+        step = ca.Function("step", [xs, Fs], [rk4_step(f, xs, Fs, cfg.dt, cfg.rk4_substeps)])
         self._step = step
-        # decision variables: per stage k: x_k (6), then F_k (nu), slacks s_k (4: x, y, u, r)
-        X = ca.SX.sym("X", nx, N + 1)
-        U = ca.SX.sym("U", nu, N)
-        S = ca.SX.sym("S", 4, N)
-        sT = ca.SX.sym("sT", 1)
         p = ca.SX.sym("p", nx + 4 + 3 + 1)
         x0, rect, tgt, use_T = p[0:6], p[6:10], p[10:13], p[13]
         c, s = ca.cos(tgt[2]), ca.sin(tgt[2])
@@ -233,93 +318,128 @@ class NodeMPC:
             dx, dy = xk[0] - tgt[0], xk[1] - tgt[1]
             return ca.vertcat(c * dx + s * dy, -s * dx + c * dy, xk[2] - tgt[2], xk[3], xk[4], xk[5])
 
-        Q = ca.diag(ca.DM(Qd))
-        R = ca.diag(ca.DM(Rd))
+        Q, R, Pm = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd)), ca.DM(P)
+        mp, mu, mr = cfg.margin
+        w_parts, g_parts = [], []
+        lbw: list[float] = []
+        ubw: list[float] = []
+        lbg: list[float] = []
+        ubg: list[float] = []
+        # labels (stage, slot) of every entry of w and g: the warm-start shift maps stage k+1 to k
+        w_lab: list[tuple[int, int]] = []
+        g_lab: list[tuple[int, int]] = []
         J = 0
-        g, lbg, ubg = [X[:, 0] - x0], [0.0] * nx, [0.0] * nx
+        X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+        self._sl = {}
         for k in range(N):
-            ek = err(X[:, k])
-            J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([U[:, k].T, R, U[:, k]]))
-            g.append(X[:, k + 1] - step(X[:, k], U[:, k]))
+            nu_k = nF + 4 + (1 if (use_set and k == N - 1) else 0)
+            U = ca.SX.sym(f"u{k}", nu_k)
+            Fk, sk = U[:nF], U[nF:nF + 4]
+            w_parts += [X[k], U]
+            lbw += [-ca.inf] * nx + [b.F_min] * nF + [0.0] * (nu_k - nF)
+            ubw += [ca.inf] * nx + [b.F_max] * nF + [ca.inf] * (nu_k - nF)
+            w_lab += [(k, j) for j in range(nx + nu_k)]
+            ek = err(X[k])
+            J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
+            J += cfg.soft_l1 * ca.sum1(sk) + cfg.soft_l2 * ca.sumsqr(sk)
+            xn = step(X[k], Fk)
+            g_parts.append(X[k + 1] - xn)
             lbg += [0.0] * nx
             ubg += [0.0] * nx
-            xk1, sk = X[:, k + 1], S[:, k]
-            # soft rectangle (20a) and speed / yaw-rate bounds (20b-c), on the predicted states 1..N
-            g += [xk1[0] + sk[0] - rect[0], rect[2] - xk1[0] + sk[0],
-                  xk1[1] + sk[1] - rect[1], rect[3] - xk1[1] + sk[1],
-                  xk1[3] + sk[2] - b.u_min, b.u_max - xk1[3] + sk[2],
-                  xk1[5] + sk[3] - b.r_min, b.r_max - xk1[5] + sk[3]]
+            con = []
+            if k == 0:
+                con.append(X[0] - x0)
+                lbg += [0.0] * nx
+                ubg += [0.0] * nx
+            # soft rectangle (20a) and surge / yaw-rate bounds (20b-c) on x_{k+1} = F(x_k, F_k)
+            con += [xn[0] + sk[0] - rect[0] - mp, rect[2] - mp - xn[0] + sk[0],
+                    xn[1] + sk[1] - rect[1] - mp, rect[3] - mp - xn[1] + sk[1],
+                    xn[3] + sk[2] - b.u_min - mu, b.u_max - mu - xn[3] + sk[2],
+                    xn[5] + sk[3] - b.r_min - mr, b.r_max - mr - xn[5] + sk[3]]
             lbg += [0.0] * 8
             ubg += [ca.inf] * 8
-            J += cfg.soft_l1 * ca.sum1(sk) + cfg.soft_l2 * ca.sumsqr(sk)
-        eN = err(X[:, N])
-        J += ca.mtimes([eN.T, ca.DM(P), eN])
-        if alpha is not None and cfg.terminal_set:
-            # soft terminal region, active only when use_T = 1 (goal node)
-            g.append(use_T * (ca.mtimes([eN.T, ca.DM(P), eN]) - alpha) - sT)
-            lbg.append(-ca.inf)
-            ubg.append(0.0)
-            J += cfg.soft_l1 * sT + cfg.soft_l2 * sT ** 2
-        # variable vector, stage-wise ordered: [x_0, F_0, s_0, x_1, F_1, s_1, ..., x_N, sT]
-        parts = []
-        for k in range(N):
-            parts += [X[:, k], U[:, k], S[:, k]]
-        parts += [X[:, N], sT]
-        w = ca.vertcat(*parts)
-        lbw, ubw = [], []
-        for k in range(N):
-            lbw += [-ca.inf] * nx + [b.F_min] * nu + [0.0] * 4
-            ubw += [ca.inf] * nx + [b.F_max] * nu + [ca.inf] * 4
-        lbw += [-ca.inf] * nx + [0.0]
-        ubw += [ca.inf] * nx + [ca.inf]
+            if use_set and k == N - 1:
+                sT = U[nF + 4]
+                eN = err(xn)
+                # soft terminal region (10), active only when use_T = 1 (goal node)
+                con.append(use_T * (ca.mtimes([eN.T, Pm, eN]) - alpha) - sT)
+                lbg.append(-ca.inf)
+                ubg.append(0.0)
+                J += cfg.soft_l1 * sT + cfg.soft_l2 * sT ** 2
+            g_parts += con
+            n_con = nx + (nx if k == 0 else 0) + 8 + (1 if (use_set and k == N - 1) else 0)
+            g_lab += [(k, j + (0 if k == 0 else (nx if j >= nx else 0))) for j in range(n_con)]
+        w_parts.append(X[N])
+        lbw += [-ca.inf] * nx
+        ubw += [ca.inf] * nx
+        w_lab += [(N, j) for j in range(nx)]
+        eN = err(X[N])
+        J += ca.mtimes([eN.T, Pm, eN])
+        w = ca.vertcat(*w_parts)
+        g = ca.vertcat(*g_parts)
         self._lbw, self._ubw = np.array(lbw, dtype=float), np.array(ubw, dtype=float)
         self._lbg, self._ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
-        self._stage = nx + nu + 4
-        self._nw = int(w.shape[0])
-        nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g)}
+        self._nw, self._ng = int(w.shape[0]), int(g.shape[0])
+        self._w_shift = _shift_map(w_lab)
+        self._g_shift = _shift_map(g_lab)
+        # where the pieces of each stage live in w
+        self._x_idx = np.array([[i for i, (k, j) in enumerate(w_lab) if k == kk and j < nx] for kk in range(N + 1)])
+        self._F_idx = np.array([[i for i, (k, j) in enumerate(w_lab) if k == kk and nx <= j < nx + nF] for kk in range(N)])
+        self._s_idx = np.array([i for i, (k, j) in enumerate(w_lab) if k < N and j >= nx + nF])
+        nlp = {"x": w, "p": p, "f": J, "g": g}
         self.solver_name = cfg.solver
-        self._solver = self._make_solver(nlp)
+        self._make_solver(nlp)
         self._warm: _Warm | None = None
+        self._last_p: np.ndarray | None = None
+        #: QPs that needed the robust HPIPM settings (diagnostic counter)
+        self.robust_qp_calls = 0
 
     # -- solver construction ---------------------------------------------------------------
-    def _make_solver(self, nlp: dict[str, Any]) -> Any:
+    def _make_solver(self, nlp: dict[str, Any]) -> None:
         import casadi as ca
 
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.max_iter": 200, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
-                "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3,
-                "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
-                "error_on_fail": False}
-        return ca.nlpsol("node_mpc", "ipopt", nlp, opts)
+        if self.config.solver == "ipopt":
+            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                    "ipopt.max_iter": 200, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
+                    "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3,
+                    "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+                    "error_on_fail": False}
+            self._solver = ca.nlpsol("node_mpc", "ipopt", nlp, opts)
+            return
+        # real-time iteration: one SQP step per sample, the QP solved by HPIPM
+        w, p, J, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+        lam = ca.SX.sym("lam", g.numel())
+        L = J                                   # Gauss-Newton: the cost is exactly quadratic in w
+        name = f"rti_{self.config.solver.replace('-', '_')}_{self.vessel.name.replace('-', '_')}"
+        lin = ca.Function(name, [w, p, lam], [ca.hessian(L, w)[0], ca.gradient(J, w), g, ca.jacobian(g, w)])
+        self._lin = compile_cached(lin)
+        qp_structure = {"h": lin.sparsity_out(0), "a": lin.sparsity_out(3)}
+        self._qp = ca.conic("node_qp", "hpipm", qp_structure,
+                            {"error_on_fail": False, "print_time": False, "hpipm": dict(_HPIPM)})
+        # the fallback QP solver when the fast one stops at its iteration limit
+        self._qp_robust = ca.conic("node_qp_robust", "hpipm", qp_structure,
+                                   {"error_on_fail": False, "print_time": False,
+                                    "hpipm": dict(_HPIPM, mode="robust", iter_max=300)})
 
     # -- helpers ---------------------------------------------------------------------------
     def _unpack(self, wv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        N, nu, st = self.config.horizon, self.vessel.n_thrusters, self._stage
-        body = wv[: N * st].reshape(N, st)
-        X = np.vstack([body[:, :6], wv[N * st: N * st + 6][None, :]])
-        return X, body[:, 6:6 + nu], body[:, 6 + nu:]
+        return wv[self._x_idx], wv[self._F_idx], wv[self._s_idx]
 
     def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
-        N, nu, st = self.config.horizon, self.vessel.n_thrusters, self._stage
         w = np.zeros(self._nw)
-        body = w[: N * st].reshape(N, st)
-        body[:, :6] = x0
-        w[N * st: N * st + 6] = x0
+        w[self._x_idx] = x0
         return w
 
     def _shift(self, w: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        """Shift a solution one stage forward (last stage repeated) and pin x_0 to the state."""
-        N, st = self.config.horizon, self._stage
-        out = w.copy()
-        out[: (N - 1) * st] = w[st: N * st]
-        out[(N - 1) * st: (N - 1) * st + 6] = w[N * st: N * st + 6]      # x_{N-1} <- x_N
-        out[(N - 1) * st + 6: N * st] = w[(N - 1) * st + 6: N * st]       # keep last input, slacks
-        out[:6] = x0
+        """Shift a solution one stage forward (the last stage repeated) and pin x_0 to the state."""
+        out = w[self._w_shift]
+        out[self._x_idx[0]] = x0
         return out
 
     def reset(self) -> None:
         """Forget the warm start (call at the start of every mission)."""
         self._warm = None
+        self._last_p = None
 
     # -- the step ----------------------------------------------------------------------------
     def solve(self, x: np.ndarray, rect: np.ndarray, ref: np.ndarray, heading: float,
@@ -344,32 +464,63 @@ class NodeMPC:
         MPCResult
         """
         x = np.asarray(x, dtype=float)
-        psi_t = float(x[2] + wrap_angle(heading - x[2]))
+        psi_t = float(heading + 2 * np.pi * np.round((x[2] - heading) / (2 * np.pi)))  # nearest copy
         p = np.concatenate([x, np.asarray(rect, dtype=float), np.asarray(ref, dtype=float), [psi_t],
                             [1.0 if goal_node else 0.0]])
         if self._warm is None:
             w0, lam_x, lam_g = self._initial_guess(x), None, None
         else:
             w0 = self._shift(self._warm.w, x)
-            lam_x, lam_g = self._warm.lam_x, self._warm.lam_g
-        args = dict(x0=w0, p=p, lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
-        if lam_x is not None:
-            args.update(lam_x0=lam_x, lam_g0=lam_g)
+            lam_x = self._warm.lam_x[self._w_shift] if self._warm.lam_x is not None else None
+            lam_g = self._warm.lam_g[self._g_shift] if self._warm.lam_g is not None else None
         t0 = time.perf_counter()
-        sol = self._solver(**args)
+        try:
+            if self.config.solver == "ipopt":
+                args = dict(x0=w0, p=p, lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
+                if lam_x is not None:
+                    args.update(lam_x0=lam_x, lam_g0=lam_g)
+                sol = self._solver(**args)
+                stats = self._solver.stats()
+                success, status = bool(stats.get("success", False)), str(stats.get("return_status", ""))
+                wv = np.array(sol["x"]).ravel()
+                lx, lg = np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()
+                iters = int(stats.get("iter_count", 0))
+            else:
+                switched = self._last_p is None or not np.array_equal(p[6:], self._last_p[6:])
+                n_it = self.config.rti_switch_iterations if switched else self.config.rti_iterations
+                wv, lam = w0, (lam_g if lam_g is not None else np.zeros(self._ng))
+                success, status = True, ""
+                for _ in range(n_it):
+                    H, gf, g0, A = self._lin(wv, p, lam)
+                    g0 = np.array(g0).ravel()
+                    qp_args = dict(h=H, g=gf, a=A, lbx=self._lbw - wv, ubx=self._ubw - wv,
+                                   lba=self._lbg - g0, uba=self._ubg - g0)
+                    sol = self._qp(**qp_args)
+                    st = self._qp.stats()
+                    if not st.get("success", False):
+                        sol = self._qp_robust(**qp_args)
+                        st = self._qp_robust.stats()
+                        self.robust_qp_calls += 1
+                    if not st.get("success", False):
+                        success, status = False, f"hpipm status {st.get('return_status', '')}"
+                        break
+                    wv = wv + np.array(sol["x"]).ravel()
+                    lam = np.array(sol["lam_a"]).ravel()
+                lx, lg = None, lam
+                status = status or "hpipm ok"
+                iters = n_it
+        except RuntimeError as exc:           # e.g. NaN in the problem data
+            wv, lx, lg, success, status, iters = w0, None, None, False, f"exception: {exc}".splitlines()[0], 0
         solve_s = time.perf_counter() - t0
-        stats = self._solver.stats()
-        success = bool(stats.get("success", False))
-        status = str(stats.get("return_status", ""))
-        wv = np.array(sol["x"]).ravel()
         if not np.all(np.isfinite(wv)):
             success, status = False, f"{status} (non-finite solution)"
+        self._last_p = p
         if success:
-            self._warm = _Warm(wv, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())
+            self._warm = _Warm(wv, lx, lg)
         X, U, S = self._unpack(wv if np.all(np.isfinite(wv)) else w0)
         slack = float(np.max(S)) if S.size else 0.0
         return MPCResult(F=U[0].copy(), X=X, U=U, success=success, status=status, solve_s=solve_s,
-                         slack_max=slack, iterations=int(stats.get("iter_count", 0)))
+                         slack_max=slack, iterations=iters)
 
     def fallback(self, x: np.ndarray) -> np.ndarray:
         """Input to apply after a failed solve: the next input of the last good plan.
@@ -406,3 +557,9 @@ class NodeMPC:
             The predicted state after ``dt``.
         """
         return np.array(self._step(x, F)).ravel()
+
+
+def _shift_map(labels: list[tuple[int, int]]) -> np.ndarray:
+    """Index map that moves every entry of stage k+1 to stage k (the last stage keeps its own)."""
+    where = {lab: i for i, lab in enumerate(labels)}
+    return np.array([where.get((k + 1, j), i) for i, (k, j) in enumerate(labels)], dtype=np.int64)
