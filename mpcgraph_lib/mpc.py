@@ -103,8 +103,9 @@ class MPCConfig:
         shifted previous plan is then far from the new problem's solution.
     solver : str
         One of :data:`SOLVERS`: ``"rti"`` (real-time iteration: one Gauss–Newton SQP step per
-        sample, QP by HPIPM, linearisation compiled to C) or ``"ipopt"`` (the full NLP solved
-        to convergence, warm-started).
+        sample, QP by HPIPM, linearisation compiled to C; a sample whose QP fails is rescued by
+        solving the full NLP with IPOPT) or ``"ipopt"`` (the full NLP solved to convergence,
+        warm-started).
     """
 
     horizon: int = 20
@@ -391,20 +392,18 @@ class NodeMPC:
         self._make_solver(nlp)
         self._warm: _Warm | None = None
         self._last_p: np.ndarray | None = None
-        #: QPs that needed the robust HPIPM settings (diagnostic counter)
+        #: QPs that needed the robust HPIPM settings, and RTI steps rescued by IPOPT (diagnostics)
         self.robust_qp_calls = 0
+        self.rescues = 0
 
     # -- solver construction ---------------------------------------------------------------
     def _make_solver(self, nlp: dict[str, Any]) -> None:
         import casadi as ca
 
+        self._nlp = nlp
+        self._ipopt: Any = None
         if self.config.solver == "ipopt":
-            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                    "ipopt.max_iter": 200, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
-                    "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3,
-                    "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
-                    "error_on_fail": False}
-            self._solver = ca.nlpsol("node_mpc", "ipopt", nlp, opts)
+            self._solver = self._ipopt_solver()
             return
         # real-time iteration: one SQP step per sample, the QP solved by HPIPM
         w, p, J, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
@@ -420,6 +419,31 @@ class NodeMPC:
         self._qp_robust = ca.conic("node_qp_robust", "hpipm", qp_structure,
                                    {"error_on_fail": False, "print_time": False,
                                     "hpipm": dict(_HPIPM, mode="robust", iter_max=300)})
+
+    def _ipopt_solver(self) -> Any:
+        """The warm-started IPOPT solver of the full NLP (the baseline, and the RTI's rescue)."""
+        import casadi as ca
+
+        if self._ipopt is None:
+            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                    "ipopt.max_iter": 200, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
+                    "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3,
+                    "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+                    "error_on_fail": False}
+            self._ipopt = ca.nlpsol("node_mpc", "ipopt", self._nlp, opts)
+        return self._ipopt
+
+    def _solve_ipopt(self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None,
+                     lam_g: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, str, int]:
+        solver = self._ipopt_solver()
+        args = dict(x0=w0, p=p, lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
+        if lam_x is not None and lam_g is not None:
+            args.update(lam_x0=lam_x, lam_g0=lam_g)
+        sol = solver(**args)
+        stats = solver.stats()
+        return (np.array(sol["x"]).ravel(), np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel(),
+                bool(stats.get("success", False)), f"ipopt {stats.get('return_status', '')}",
+                int(stats.get("iter_count", 0)))
 
     # -- helpers ---------------------------------------------------------------------------
     def _unpack(self, wv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -476,15 +500,7 @@ class NodeMPC:
         t0 = time.perf_counter()
         try:
             if self.config.solver == "ipopt":
-                args = dict(x0=w0, p=p, lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
-                if lam_x is not None:
-                    args.update(lam_x0=lam_x, lam_g0=lam_g)
-                sol = self._solver(**args)
-                stats = self._solver.stats()
-                success, status = bool(stats.get("success", False)), str(stats.get("return_status", ""))
-                wv = np.array(sol["x"]).ravel()
-                lx, lg = np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()
-                iters = int(stats.get("iter_count", 0))
+                wv, lx, lg, success, status, iters = self._solve_ipopt(w0, p, lam_x, lam_g)
             else:
                 switched = self._last_p is None or not np.array_equal(p[6:], self._last_p[6:])
                 n_it = self.config.rti_switch_iterations if switched else self.config.rti_iterations
@@ -509,6 +525,11 @@ class NodeMPC:
                 lx, lg = None, lam
                 status = status or "hpipm ok"
                 iters = n_it
+                if not success:
+                    # rescue: the full NLP, warm-started from the shifted plan
+                    self.rescues += 1
+                    wv, lx, lg, success, status, iters = self._solve_ipopt(w0, p, None, None)
+                    lx = None
         except RuntimeError as exc:           # e.g. NaN in the problem data
             wv, lx, lg, success, status, iters = w0, None, None, False, f"exception: {exc}".splitlines()[0], 0
         solve_s = time.perf_counter() - t0

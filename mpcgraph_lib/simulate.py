@@ -31,7 +31,7 @@ from .scenarios import Scenario
 from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
 from .vessels import CASADI, Vessel, load_vessel, rk4_step, state_derivative
 
-__all__ = ["Mission", "Run", "ActuatorNoise", "prepare", "run_mission", "violations", "run_summary", "OUTCOMES",
+__all__ = ["Mission", "Run", "ActuatorNoise", "prepare", "run_mission", "violations", "run_summary", "closed_loop_cost", "OUTCOMES",
            "RECT_TOL", "VIOLATION_TOL"]
 
 #: A position within this distance (m) of its current node still counts as inside it: the
@@ -344,8 +344,12 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
             break
         if k == k_max:
             break
-        res = mpc.solve(x, rects[node], pol.ref[node], float(pol.heading[node]), goal_node=node == goal_id)
-        if res.success:
+        try:
+            res = mpc.solve(x, rects[node], pol.ref[node], float(pol.heading[node]), goal_node=node == goal_id)
+        except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
+            res = _failed_result(mission, x, exc)
+        ok = bool(res.success and np.all(np.isfinite(res.F)))
+        if ok:
             F, fails_in_row = res.F, 0
         else:
             fails_in_row += 1
@@ -357,7 +361,7 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
         Fc.append(F.copy())
         Fa.append(Fap)
         sms.append(res.solve_s * 1e3)
-        oks.append(res.success)
+        oks.append(ok)
         slk.append(res.slack_max)
         if record_predictions:
             preds.append(res.X[:, :2].copy())
@@ -371,6 +375,14 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
                prediction=np.array(preds) if record_predictions and preds else None,
                success=reason == "goal", reason=reason, recoveries=recoveries, outside_steps=outside,
                seed=int(seed), snr=None if noise is None else float(noise.snr))
+
+
+def _failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> Any:
+    from .mpc import MPCResult
+
+    N, m = mission.scenario.mpc.horizon, mission.vessel.n_thrusters
+    return MPCResult(F=np.zeros(m), X=np.repeat(x[None, :], N + 1, axis=0), U=np.zeros((N, m)), success=False,
+                     status=f"exception: {type(exc).__name__}: {exc}".splitlines()[0], solve_s=0.0, slack_max=0.0)
 
 
 def violations(run: Run, mission: Mission, tol: float = VIOLATION_TOL) -> dict[str, int]:
@@ -400,6 +412,36 @@ def violations(run: Run, mission: Mission, tol: float = VIOLATION_TOL) -> dict[s
     r = int(np.sum((run.X[:, 5] < b.r_min - tol) | (run.X[:, 5] > b.r_max + tol)))
     F = int(np.sum(np.any((run.F_cmd < b.F_min - tol) | (run.F_cmd > b.F_max + tol), axis=1)))
     return {"rect": int(rect), "u": u, "r": r, "F": F}
+
+
+def closed_loop_cost(run: Run, mission: Mission) -> float:
+    """The NMPC stage cost accumulated along the actual trajectory.
+
+    ``sum_k dt (x~_k^T Q x~_k + F_k^T R F_k)`` with ``x~_k`` the error state in the target frame
+    of the node active at step k: the number the NMPC minimises, measured on what happened.
+    Used to compare solver configurations on the same mission.
+
+    Parameters
+    ----------
+    run : Run
+    mission : Mission
+
+    Returns
+    -------
+    float
+    """
+    sc, pol = mission.scenario, mission.policy
+    Qd, Rd = sc.mpc.weights(mission.vessel)
+    k = np.arange(run.steps)
+    n = run.node[k]
+    ref, h = pol.ref[n], pol.heading[n]
+    X = run.X[k]
+    c, s = np.cos(h), np.sin(h)
+    dx, dy = X[:, 0] - ref[:, 0], X[:, 1] - ref[:, 1]
+    e = np.column_stack([c * dx + s * dy, -s * dx + c * dy, (X[:, 2] - h + np.pi) % (2 * np.pi) - np.pi,
+                         X[:, 3], X[:, 4], X[:, 5]])
+    F = run.F_cmd[k]
+    return float(sc.mpc.dt * (np.sum(e * e * Qd) + np.sum(F * F * Rd)))
 
 
 def _versions() -> dict[str, str]:

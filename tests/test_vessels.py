@@ -374,7 +374,7 @@ def test_vessel_document_must_be_a_table():
 
 @given(arrays(np.float64, 6, elements=finite(-2, 2)), st.integers(1, 4), finite(0.01, 0.1))
 def test_rk4_substeps_converge_to_the_same_state(x0, substeps, dt):
-    """RK4 with more substeps changes the end state by at most O(h^4) (a check of the integrator)."""
+    """RK4 converges at (about) fourth order: halving the step cuts the error by well over 8x."""
     v = vessels.load_vessel(FULL)
 
     def f(x, F):
@@ -382,6 +382,8 @@ def test_rk4_substeps_converge_to_the_same_state(x0, substeps, dt):
 
     F = np.array([2.0, -1.0, 0.5, 0.3])
     a = vessels.rk4_step(f, x0, F, dt, substeps)
-    b = vessels.rk4_step(f, x0, F, dt, 4 * substeps)
+    b = vessels.rk4_step(f, x0, F, dt, 2 * substeps)
+    ref = vessels.rk4_step(f, x0, F, dt, 32 * substeps)
     assert np.all(np.isfinite(a))
-    assert np.max(np.abs(a - b)) <= 1e-3 * dt
+    e1, e2 = np.max(np.abs(a - ref)), np.max(np.abs(b - ref))
+    assert e2 <= e1 / 8 + 1e-13
