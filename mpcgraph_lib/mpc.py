@@ -311,6 +311,7 @@ class NodeMPC:
         f = lambda xx, FF: state_derivative(vessel, xx, FF, CASADI)  # noqa: E731
         step = ca.Function("step", [xs, Fs], [rk4_step(f, xs, Fs, cfg.dt, cfg.rk4_substeps)])
         self._step = step
+        self._rollout = step.mapaccum("rollout", N)     # (x0, F_0..F_{N-1}) -> x_1..x_N
         p = ca.SX.sym("p", nx + 4 + 3 + 1)
         x0, rect, tgt, use_T = p[0:6], p[6:10], p[10:13], p[13]
         c, s = ca.cos(tgt[2]), ca.sin(tgt[2])
@@ -450,14 +451,28 @@ class NodeMPC:
         return wv[self._x_idx], wv[self._F_idx], wv[self._s_idx]
 
     def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
+        """Zero thrust and the prediction model's coasting response from the measured state."""
         w = np.zeros(self._nw)
-        w[self._x_idx] = x0
+        w[self._x_idx[0]] = x0
+        X = np.array(self._rollout(x0, np.zeros((self.vessel.n_thrusters, self.config.horizon)))).T
+        w[self._x_idx[1:]] = X if np.all(np.isfinite(X)) else x0
         return w
 
     def _shift(self, w: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        """Shift a solution one stage forward (the last stage repeated) and pin x_0 to the state."""
+        """Shift a solution one stage forward (the last stage repeated) and pin x_0 to the state.
+
+        When the measured state is off the plan's prediction (a disturbance, noise), the states
+        of the guess are instead re-simulated from the measured state under the shifted inputs,
+        so that the guess stays dynamically consistent: without this, IPOPT and the QP of the
+        real-time iteration often fail after a noise kick.
+        """
         out = w[self._w_shift]
+        predicted = out[self._x_idx[0]]
         out[self._x_idx[0]] = x0
+        if np.max(np.abs(predicted - x0)) > 1e-2:     # m, rad, m/s, rad/s: well above model mismatch
+            X = np.array(self._rollout(x0, out[self._F_idx].T)).T
+            if np.all(np.isfinite(X)):
+                out[self._x_idx[1:]] = X
         return out
 
     def reset(self) -> None:

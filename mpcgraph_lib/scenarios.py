@@ -90,7 +90,7 @@ SCENARIOS: dict[str, Scenario] = {
         graph_seed=4,
         mpc=MPCConfig(horizon=40, dt=0.25, Q=(1.0, 1.0, 0.5, 0.1, 0.1, 0.1), terminal="lqr", rti_iterations=2,
                       terminal_scale=10.0, terminal_set=False),
-        t_max=400.0,
+        t_max=600.0,
         description="Paper Sec. V.B: differential-thrust USV (2 stern thrusters) in Pearl Harbor at 1:50",
     ),
 }
