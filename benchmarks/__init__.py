@@ -1,0 +1,1 @@
+"""Benchmarks of mpcgraph (not tests): ``python -m benchmarks`` or ``make bench``."""
