@@ -41,7 +41,7 @@ from .errors import ConfigError, MapError
 from .maps import Map
 
 __all__ = ["GraphConfig", "NeighborhoodGraph", "build_graph", "config_for_map", "required_failures",
-           "overlap_pairs", "overlap_rect", "edge_cost"]
+           "overlap_pairs", "overlap_rect", "edge_cost", "rects_containing"]
 
 
 def required_failures(pc: float, alpha: float) -> int:
@@ -189,8 +189,7 @@ class NeighborhoodGraph:
         int ndarray
             Node ids, ascending.
         """
-        r = self.rects
-        return np.flatnonzero((r[:, 0] <= x) & (x <= r[:, 2]) & (r[:, 1] <= y) & (y <= r[:, 3]))
+        return rects_containing(self.rects, x, y)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``graph.json`` document of the design."""
@@ -456,6 +455,25 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
     return NeighborhoodGraph(rects=rects, cells=cell_arr, edges=edges, cost=cost, overlap=overlap, ref=ref,
                              grid={"x0": xmin, "y0": ymin, "dx": dx, "dy": dy, "nx": nx, "ny": ny},
                              params=params, stopping=stopping, map_name=m.name)
+
+
+def rects_containing(rects: np.ndarray, x: float, y: float) -> np.ndarray:
+    """Indices of the closed rectangles that contain a point.
+
+    Parameters
+    ----------
+    rects : (n, 4) array
+        Rectangles ``[xmin, ymin, xmax, ymax]`` in m.
+    x, y : float
+        The point in m.
+
+    Returns
+    -------
+    int ndarray
+        Indices, ascending.
+    """
+    r = rects
+    return np.flatnonzero((r[:, 0] <= x) & (x <= r[:, 2]) & (r[:, 1] <= y) & (y <= r[:, 3]))
 
 
 def overlap_rect(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .errors import PlanningError
-from .graph import NeighborhoodGraph, edge_cost, overlap_pairs
+from .graph import NeighborhoodGraph, edge_cost, overlap_pairs, rects_containing
 from .maps import Map
 
 __all__ = ["Policy", "plan", "GOAL_AREA_RATIO"]
@@ -91,8 +91,7 @@ class Policy:
         int
             Node id; -1 if no node containing the point reaches the goal.
         """
-        r = self.rects
-        inside = np.flatnonzero((r[:, 0] <= x) & (x <= r[:, 2]) & (r[:, 1] <= y) & (y <= r[:, 3]))
+        inside = rects_containing(self.rects, x, y)
         if len(inside) == 0:
             return -1
         best = inside[np.argmin(self.cost_to_go[inside])]
@@ -219,8 +218,7 @@ def plan(graph: NeighborhoodGraph, start: Any, goal: Any, m: Map | None = None,
         grect = _goal_square(m, goal, side)
         dist, nxt = _solve(graph, grect, gamma)
         rects = np.vstack([graph.rects, grect[None, :]])
-        r = rects
-        inside = np.flatnonzero((r[:, 0] <= start[0]) & (start[0] <= r[:, 2]) & (r[:, 1] <= start[1]) & (start[1] <= r[:, 3]))
+        inside = rects_containing(rects, start[0], start[1])
         if len(inside) == 0:
             raise PlanningError(f"start ({start[0]:g}, {start[1]:g}) is not covered by any rectangle of the graph")
         s_node = int(inside[np.argmin(dist[inside])])
