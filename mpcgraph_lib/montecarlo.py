@@ -18,17 +18,19 @@ atomically.  The decimated path of every run is kept in ``trajectories/seed_NNNN
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
 import os
+import signal
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Generator, Iterable
 
 import numpy as np
 
@@ -87,15 +89,23 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
     Returns
     -------
     (float, float)
-        Lower and upper bound of the interval.
+        Lower and upper bound of the interval (always containing ``successes / n``).
+
+    Raises
+    ------
+    ConfigError
+        ``n <= 0`` or ``successes`` outside ``0 .. n``.
     """
     if n <= 0:
         raise ConfigError(f"need at least one run for an interval, got n = {n!r}")
+    if not 0 <= successes <= n:
+        raise ConfigError(f"successes must be between 0 and n = {n}, got {successes!r}")
     p = successes / n
     den = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # exactly 0 at 0/n and 1 at n/n (rounding would leave 1e-17 there and exclude the rate)
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 # ---------------------------------------------------------------------------------------
@@ -240,16 +250,37 @@ class _Progress:
 # executors
 
 
+def _worker_init() -> None:
+    """Pool workers ignore SIGINT: Ctrl-C reaches the whole process group, and only the main
+    process should act on it (a worker interrupted inside IPOPT would go on with failed solves)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: Any) -> None:
+    """Cancel the queued runs and end the pool's worker processes (their results are not wanted)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in procs:
+        proc.join(5)
+
+
 def _local_results(todo: list[int], cfg: StudyConfig, workers: int,
-                   on_restart: Callable[[str], None]) -> Iterable[dict[str, Any]]:
-    """Yield result rows from a local process pool; a pool broken by a dead worker is restarted."""
+                   on_restart: Callable[[str], None]) -> Generator[dict[str, Any], None, None]:
+    """Yield result rows from a local process pool; a pool broken by a dead worker is restarted.
+
+    When the caller stops early (an interrupt, an error, the generator closed), the queued runs
+    are cancelled and the workers ended, instead of waiting for the runs in progress.
+    """
     import multiprocessing as mp
 
     pending = list(todo)
     restarts = 0
     ctx = mp.get_context("spawn")
     while pending:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
         futs = {pool.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db): s for s in pending}
         try:
             remaining = set(futs)
@@ -264,12 +295,21 @@ def _local_results(todo: list[int], cfg: StudyConfig, workers: int,
             if restarts > 10:
                 raise RuntimeError("the process pool broke more than 10 times; giving up") from None
             on_restart(f"a worker process died; restarting the pool for {len(pending)} remaining runs")
+        except BaseException:
+            _stop_workers(pool)
+            raise
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _dask_results(todo: list[int], cfg: StudyConfig, address: str) -> Iterable[dict[str, Any]]:
-    """Yield result rows computed on an existing Dask cluster (lost workers' tasks are retried)."""
+def _dask_results(todo: list[int], cfg: StudyConfig, address: str,
+                  info: dict[str, Any] | None = None) -> Generator[dict[str, Any], None, None]:
+    """Yield result rows computed on an existing Dask cluster (lost workers' tasks are retried).
+
+    The task keys carry a digest of the study's settings, so two studies sharing a cluster
+    (same scenario name, other noise or scenario fields) never share a result; ``info`` receives
+    ``"workers"``, the number of Dask worker threads when the study was submitted.
+    """
     from dask.distributed import Client, as_completed
 
     try:
@@ -277,7 +317,10 @@ def _dask_results(todo: list[int], cfg: StudyConfig, address: str) -> Iterable[d
     except (OSError, TimeoutError) as exc:
         raise ConfigError(f"cannot reach the Dask scheduler at {address!r} ({exc})") from None
     try:
-        futs = [client.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db, key=f"mpcgraph-{cfg.scenario.name}-{cfg.snr}-{s}",
+        if info is not None:
+            info["workers"] = max(1, sum(client.nthreads().values()))
+        digest = hashlib.sha1(json.dumps(cfg.identity(), sort_keys=True).encode()).hexdigest()[:12]
+        futs = [client.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db, key=f"mpcgraph-{cfg.scenario.name}-{digest}-{s}",
                               pure=False, retries=3) for s in todo]
         for fut in as_completed(futs):
             yield fut.result()
@@ -298,13 +341,15 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
     out : str or pathlib.Path
         Output folder; an existing study with the same settings is resumed.
     workers : int, optional
-        Local worker processes (default: all cores); ignored with ``scheduler``.
+        Local worker processes (default: all cores); ignored with ``scheduler`` (the summary
+        then counts the cluster's worker threads).
     scheduler : str, optional
         Address of an existing Dask distributed scheduler (e.g. ``tcp://10.0.0.5:8786``).
     progress : bool, optional
         Draw a progress bar on stderr.
     force : bool, optional
-        Discard an existing study in ``out`` with different settings.
+        Discard an existing study in ``out`` with different settings (its results, summary and
+        trajectories).
 
     Returns
     -------
@@ -332,13 +377,18 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
         if old != ident:
             if not force:
                 raise ConfigError(f"--out {str(out)!r} holds a study with other settings; use --force to discard it")
-            for p in (results_file, out / "summary.json"):
+            for p in (results_file, out / "summary.json", *(out / "trajectories").glob("seed_*.npy")):
                 p.unlink(missing_ok=True)
     write_json_atomic(study_file, ident)
     traj_dir = out / "trajectories"
     traj_dir.mkdir(exist_ok=True)
     seeds = list(range(cfg.seed_base, cfg.seed_base + runs))
-    done_rows = {r["seed"]: r for r in read_results(results_file) if r["seed"] in set(seeds)}
+    previous = read_results(results_file)
+    beyond = [r["seed"] for r in previous if r["seed"] not in set(seeds)]
+    if beyond and not force:
+        raise ConfigError(f"--out {str(out)!r} holds {len(beyond)} finished runs outside seeds "
+                          f"{seeds[0]}..{seeds[-1]} (--runs {runs} is smaller than the study?); use --force to drop them")
+    done_rows = {r["seed"]: r for r in previous if r["seed"] in set(seeds)}
     _rewrite(results_file, done_rows.values())             # drop torn lines before appending
     todo = [s for s in seeds if s not in done_rows]
     n_workers = 1 if scheduler else (workers or os.cpu_count() or 1)
@@ -346,15 +396,17 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
     t0 = time.perf_counter()
     app = _Appender(results_file)
     notes: list[str] = []
+    info: dict[str, Any] = {}
 
     def note(msg: str) -> None:
         notes.append(msg)
         if progress:
             sys.stderr.write(f"\n{msg}\n")
 
+    source = None
     try:
         if todo:
-            source = _dask_results(todo, cfg, scheduler) if scheduler else _local_results(todo, cfg, n_workers, note)
+            source = _dask_results(todo, cfg, scheduler, info) if scheduler else _local_results(todo, cfg, n_workers, note)
             for row in source:
                 if row["seed"] in done_rows:
                     continue
@@ -363,8 +415,11 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
                 done_rows[row["seed"]] = row
                 bar.update(bool(row["success"]))
     finally:
+        if source is not None:
+            source.close()                  # stop the workers now, even when the error came from here
         app.close()
     wall = time.perf_counter() - t0
+    n_workers = info.get("workers", n_workers)
     rows = [done_rows[s] for s in seeds]
     _rewrite(results_file, rows)
     summary = summarize(rows, cfg, wall_s=wall, workers=n_workers, scheduler=scheduler)

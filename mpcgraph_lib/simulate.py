@@ -128,9 +128,18 @@ class ActuatorNoise:
     snr_db: bool = False
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.snr, (int, float)) and math.isfinite(self.snr)) or (not self.snr_db and self.snr <= 0):
-            raise ConfigError(f"snr must be a positive finite number, got {self.snr!r}")
-        if not (math.isfinite(self.saturation) and self.saturation > 0):
+        for name in ("snr", "saturation"):
+            value = getattr(self, name)
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                number = math.nan
+            if isinstance(value, bool) or not math.isfinite(number):
+                raise ConfigError(f"{name} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, number)
+        if not self.snr_db and self.snr <= 0:
+            raise ConfigError(f"snr must be a positive number (linear power ratio), got {self.snr!r}")
+        if self.saturation <= 0:
             raise ConfigError(f"saturation must be a positive number of newtons, got {self.saturation!r}")
 
     @property

@@ -1,0 +1,384 @@
+"""Reliability of a study: dead workers, interrupts, failing solvers, lost Dask workers.
+
+Every study here runs the fully actuated scenario cut to 6 s with the ``scaled-q`` terminal
+(a worker is ready in about a second, a run takes ~0.1 s), and is compared with one
+uninterrupted study of the same seeds: the rows (apart from timing) and the recorded paths
+must be the same, with every seed exactly once, however the study was disturbed on the way.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpcgraph_lib import montecarlo, scenarios, simulate
+from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many
+from mpcgraph_lib.mpc import MPCResult
+
+_BASE = scenarios.get_scenario("fully-actuated")
+FAST_NAME = "fully-actuated-short"
+T_MAX = 6.0
+FAST = dataclasses.replace(_BASE, name=FAST_NAME, t_max=T_MAX, mpc=dataclasses.replace(_BASE.mpc, terminal="scaled-q"))
+#: Enough runs (of 60 steps) that a fault injected after the first result finds many still to do.
+RUNS = 16
+TIMING = "solve_ms_median"
+
+
+def rows_of(out: Path) -> list[dict[str, str]]:
+    with open(out / "results.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    return rows
+
+
+def data_lines(path: Path) -> int:
+    """Complete data lines written so far (0 while the file does not exist)."""
+    try:
+        return max(0, path.read_bytes().count(b"\n") - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def assert_same_study(ref: Path, out: Path) -> None:
+    a, b = rows_of(ref), rows_of(out)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != TIMING} for r in rows]  # noqa: E731
+    assert strip(a) == strip(b)
+    assert [int(r["seed"]) for r in b] == list(range(len(b)))
+    pa = sorted(p.name for p in (ref / "trajectories").glob("seed_*.npy"))
+    pb = sorted(p.name for p in (out / "trajectories").glob("seed_*.npy"))
+    assert pa == pb
+    for name in pa:
+        assert np.array_equal(np.load(ref / "trajectories" / name), np.load(out / "trajectories" / name)), name
+
+
+def wait_for(cond, timeout: float, what: str) -> None:
+    t0 = time.monotonic()
+    while not cond():
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.02)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("faults") / "reference"
+    run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=1, progress=False)
+    return out
+
+
+@pytest.fixture
+def append_log(monkeypatch):
+    """The text of ``results.csv`` just before each rewrite: the last one is everything the study
+    appended as runs finished (before the final sorted rewrite could hide a duplicate)."""
+    seen: list[str] = []
+    real = montecarlo._rewrite
+
+    def spy(path, rows):
+        seen.append(Path(path).read_text() if Path(path).exists() else "")
+        return real(path, rows)
+
+    monkeypatch.setattr(montecarlo, "_rewrite", spy)
+    return seen
+
+
+def seeds_appended(text: str) -> Counter:
+    return Counter(int(rec[0]) for rec in csv.reader(text.splitlines()[1:]) if rec)
+
+
+class StudyThread(threading.Thread):
+    """``run_many`` in a background thread (the test kills workers meanwhile)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(daemon=True)
+        self.args, self.kwargs = args, kwargs
+        self.summary = self.error = None
+
+    def run(self) -> None:
+        try:
+            self.summary = run_many(*self.args, **self.kwargs)
+        except BaseException as exc:  # noqa: BLE001 - reported by the test
+            self.error = exc
+
+
+# ---------------------------------------------------------------------------------------
+# a local worker process dies
+
+
+def pool_workers(parent: int) -> set[int]:
+    """Pids of the multiprocessing workers (``spawn_main``, not the resource tracker) of ``parent``."""
+    found = set()
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if int(fields[1]) == parent and fields[0] != "Z" and b"spawn_main" in cmd:
+            found.add(int(d.name))
+    return found
+
+
+def ignores_sigint(pid: int) -> bool:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigIgn:"):
+            return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+    return False
+
+
+def test_killed_local_worker_is_replaced_and_every_seed_done_once(reference, tmp_path, append_log):
+    out = tmp_path / "killed"
+    before = pool_workers(os.getpid())
+    th = StudyThread(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
+    th.start()
+    wait_for(lambda: data_lines(out / "results.csv") >= 1 or not th.is_alive(), 60, "the first result")
+    victims = pool_workers(os.getpid()) - before
+    done_at_kill = data_lines(out / "results.csv")
+    assert victims and done_at_kill < RUNS, (victims, done_at_kill)
+    # the workers ignore SIGINT (Ctrl-C is for the main process, which stops them itself)
+    wait_for(lambda: all(ignores_sigint(pid) for pid in victims), 30, "the workers' SIGINT disposition")
+    os.kill(min(victims), signal.SIGKILL)
+    th.join(120)
+    assert not th.is_alive() and th.error is None, th.error
+    assert any("restarting the pool" in n for n in th.summary["notes"]), th.summary["notes"]
+    assert seeds_appended(append_log[-1]) == Counter(range(RUNS))
+    assert_same_study(reference, out)
+    assert th.summary["runs"] == RUNS
+
+
+def test_failure_in_the_main_process_stops_the_workers(tmp_path, monkeypatch):
+    """A disk that fills up while results are saved: the error reaches the caller, the pool's
+    workers are ended at once (not left running until the exception is garbage-collected), and
+    the results file holds only complete lines."""
+    out = tmp_path / "full"
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(montecarlo, "_save_path", disk_full)
+    before = pool_workers(os.getpid())
+    with pytest.raises(OSError, match="No space left"):
+        run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
+    wait_for(lambda: not (pool_workers(os.getpid()) - before), 5, "the pool workers to end")
+    assert (out / "results.csv").read_text() == ",".join(COLUMNS) + "\n"
+    assert not (out / "summary.json").exists()
+
+
+# ---------------------------------------------------------------------------------------
+# the study is interrupted (Ctrl-C) and started again
+
+SCRIPT = textwrap.dedent(f"""
+    # the ``mpcgraph`` command with one extra built-in scenario (the short one of the tests)
+    import dataclasses, sys
+    from mpcgraph_lib import cli, scenarios
+    base = scenarios.get_scenario("fully-actuated")
+    scenarios.SCENARIOS[{FAST_NAME!r}] = dataclasses.replace(
+        base, name={FAST_NAME!r}, t_max={T_MAX!r}, mpc=dataclasses.replace(base.mpc, terminal="scaled-q"))
+    if __name__ == "__main__":
+        sys.exit(cli.main(sys.argv[1:]))
+""")
+
+
+def group_alive(pgid: int) -> list[int]:
+    """Live (non-zombie) processes of a process group."""
+    alive = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2:].split()
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                alive.append(int(d.name))
+    return alive
+
+
+def test_interrupted_cli_study_is_consistent_and_resumes(reference, tmp_path):
+    script = tmp_path / "mpcgraph_test_cli.py"
+    script.write_text(SCRIPT)
+    out = tmp_path / "study"
+    cmd = [sys.executable, str(script), "montecarlo", "--scenario", FAST_NAME, "--runs", str(RUNS),
+           "--workers", "2", "--snr", "1", "--out", str(out), "--quiet"]
+    # its own session: the SIGINT goes to the whole group (main process and workers), as Ctrl-C
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        wait_for(lambda: data_lines(out / "results.csv") >= 2 or proc.poll() is not None, 90, "two results")
+        assert proc.poll() is None, proc.communicate()
+        os.killpg(proc.pid, signal.SIGINT)
+        t0 = time.monotonic()
+        stdout, stderr = proc.communicate(timeout=60)
+        stop_s = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    # exit 130 (the shell's code for SIGINT), one line, no traceback, promptly
+    assert proc.returncode == 130, (proc.returncode, stderr)
+    assert stderr == "mpcgraph montecarlo: interrupted\n", stderr
+    assert "Traceback" not in stdout
+    assert stop_s < 15, f"took {stop_s:.1f} s to stop"
+    # no worker is left running after the command returned
+    wait_for(lambda: not group_alive(proc.pid), 10, "the workers to end")
+    # every line is a complete row, no seed twice, the study is unfinished
+    text = (out / "results.csv").read_text()
+    lines = text.splitlines()
+    assert text.endswith("\n") and lines[0] == ",".join(COLUMNS)
+    assert all(len(rec) == len(COLUMNS) for rec in csv.reader(lines[1:]))
+    got = read_results(out / "results.csv")
+    assert len(got) == len(lines) - 1
+    assert 2 <= len(got) < RUNS
+    assert len({r["seed"] for r in got}) == len(got)
+    assert not (out / "summary.json").exists()
+    finished = set(lines[1:])
+
+    # the same command finishes it: the same file as an uninterrupted study
+    done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    assert_same_study(reference, out)
+    assert finished <= set((out / "results.csv").read_text().splitlines()), "finished runs were run again"
+    assert (out / "summary.json").is_file()
+
+
+# ---------------------------------------------------------------------------------------
+# the solver fails
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return simulate.prepare(FAST)
+
+
+#: How a solve can go wrong: it reports failure with NaN inputs; it reports success but its
+#: input is NaN; it raises.
+MODES = ("failed", "nan", "raises")
+
+
+def bad_solve(mpc, mode: str):
+    """One solve that went wrong, the way ``mode`` says."""
+    if mode == "raises":
+        raise RuntimeError("test: the solver crashed")
+    N, m = mpc.config.horizon, mpc.vessel.n_thrusters
+    return MPCResult(F=np.full(m, np.nan), X=np.zeros((N + 1, 6)), U=np.full((N, m), np.nan),
+                     success=mode == "nan", status=f"test: {mode}", solve_s=0.0, slack_max=0.0)
+
+
+def scripted_solver(mpc, fail_from: int, fail_to: float, mode: str):
+    """Wrap the real solve: steps ``fail_from <= k < fail_to`` go wrong; the real results are kept."""
+    real = mpc.solve
+    calls: list[MPCResult | None] = []
+
+    def solve(*args, **kwargs):
+        k = len(calls)
+        if fail_from <= k < fail_to:
+            calls.append(None)
+            return bad_solve(mpc, mode)
+        res = real(*args, **kwargs)
+        calls.append(res)
+        return res
+
+    return solve, calls
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_one_bad_solve_applies_the_previous_plan(mission, monkeypatch, mode):
+    K = 5
+    solve, calls = scripted_solver(mission.mpc, K, K + 1, mode)
+    monkeypatch.setattr(mission.mpc, "solve", solve)
+    noise = simulate.ActuatorNoise(1.0, FAST.saturation)
+    run = simulate.run_mission(mission, seed=3, noise=noise, record_predictions=False, t_max=2.0)
+    assert run.reason == "timeout" and run.steps == 20        # the run went on to its end
+    assert not run.mpc_ok[K] and run.mpc_ok[np.arange(run.steps) != K].all()
+    # the fallback: the second input of the last good plan, not the NaN of the bad one
+    np.testing.assert_array_equal(run.F_cmd[K], calls[K - 1].U[1])
+    assert np.all(np.isfinite(run.F_cmd)) and np.all(np.isfinite(run.F_applied)) and np.all(np.isfinite(run.X))
+    assert np.all(np.abs(run.F_applied) <= FAST.saturation)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_solver_bad_for_a_whole_horizon_ends_the_run(mission, monkeypatch, mode):
+    K, N = 3, mission.scenario.mpc.horizon
+    solve, calls = scripted_solver(mission.mpc, K, float("inf"), mode)
+    monkeypatch.setattr(mission.mpc, "solve", solve)
+    run = simulate.run_mission(mission, seed=3, noise=simulate.ActuatorNoise(1.0), record_predictions=False,
+                               t_max=5.0)
+    assert run.reason == "solver" and not run.success
+    assert run.steps == K + N                                   # N fallback steps, then it gives up
+    assert run.mpc_ok[:K].all() and not run.mpc_ok[K:].any()
+    # the fallback walks along the last good plan (its last input held at the end)
+    plan = calls[K - 1].U
+    expect = np.array([plan[min(j + 1, N - 1)] for j in range(N)])
+    np.testing.assert_array_equal(run.F_cmd[K:], expect)
+    assert np.all(np.isfinite(run.X)) and np.all(np.abs(run.F_applied) <= 25.0)
+
+
+@pytest.mark.parametrize("mode", ["failed", "raises"])
+def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode):
+    """run_many with the pool replaced by threads (so the test can patch the worker's solver):
+    the broken seed is recorded as a solver failure, the others as usual."""
+    scenario = dataclasses.replace(FAST, t_max=2.5)             # a whole failed horizon, then the timeout
+    bad, n = 2, 4
+    monkeypatch.setattr(montecarlo, "ProcessPoolExecutor",
+                        lambda max_workers, mp_context=None, initializer=None: ThreadPoolExecutor(max_workers))
+    monkeypatch.setattr(montecarlo, "_MISSIONS", {})
+    real_one = montecarlo.run_one_seed
+
+    def one(sc, seed, snr, snr_db=False):
+        if repr(sc) not in montecarlo._MISSIONS:
+            montecarlo._MISSIONS[repr(sc)] = simulate.prepare(sc)
+        m = montecarlo._MISSIONS[repr(sc)]
+        if seed == bad:
+            m.mpc.solve = lambda *a, **k: bad_solve(m.mpc, mode)
+        try:
+            return real_one(sc, seed, snr, snr_db)
+        finally:
+            m.mpc.__dict__.pop("solve", None)
+
+    monkeypatch.setattr(montecarlo, "run_one_seed", one)
+    s = run_many(StudyConfig(scenario, snr=1.0), n, tmp_path / "study", workers=1, progress=False)
+    rows = {r["seed"]: r for r in read_results(tmp_path / "study" / "results.csv")}
+    assert sorted(rows) == list(range(n))
+    assert rows[bad]["reason"] == "solver" and rows[bad]["success"] == 0
+    assert rows[bad]["mpc_failures"] == rows[bad]["steps"] == scenario.mpc.horizon
+    assert all(rows[i]["reason"] == "timeout" and rows[i]["mpc_failures"] == 0 for i in rows if i != bad)
+    assert s["reasons"] == {"timeout": n - 1, "solver": 1} and s["runs"] == n
+
+
+# ---------------------------------------------------------------------------------------
+# a Dask worker is lost
+
+
+@pytest.mark.filterwarnings("ignore:Port 8787 is already in use")   # two clusters at once (-n 2)
+def test_lost_dask_worker_every_seed_done_once(reference, tmp_path, append_log):
+    distributed = pytest.importorskip("dask.distributed", reason="dask[distributed] is an optional extra")
+    out = tmp_path / "dask"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        pids = client.run(os.getpid)
+        assert len(pids) == 2
+        th = StudyThread(StudyConfig(FAST, snr=1.0), RUNS, out, scheduler=cluster.scheduler_address, progress=False)
+        th.start()
+        wait_for(lambda: data_lines(out / "results.csv") >= 1 or not th.is_alive(), 90, "the first result")
+        done_at_kill = data_lines(out / "results.csv")
+        assert done_at_kill < RUNS
+        os.kill(sorted(pids.values())[0], signal.SIGKILL)
+        th.join(180)
+    assert not th.is_alive() and th.error is None, th.error
+    assert seeds_appended(append_log[-1]) == Counter(range(RUNS))
+    assert_same_study(reference, out)
+    assert th.summary["workers"] >= 1
