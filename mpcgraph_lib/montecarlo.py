@@ -422,8 +422,20 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
     n_workers = info.get("workers", n_workers)
     rows = [done_rows[s] for s in seeds]
     _rewrite(results_file, rows)
-    summary = summarize(rows, cfg, wall_s=wall, workers=n_workers, scheduler=scheduler)
-    summary["notes"] = notes
+    # a resumed study adds up the wall time of its invocations; one that had nothing left to
+    # run keeps the worker count of the invocation that did the work
+    prev: dict[str, Any] = {}
+    if (out / "summary.json").exists():
+        try:
+            prev = json.loads((out / "summary.json").read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            prev = {}
+    if not todo and prev.get("workers"):
+        n_workers, scheduler = prev["workers"], prev.get("scheduler", scheduler)
+    summary = summarize(rows, cfg, wall_s=wall + float(prev.get("wall_s", 0.0) or 0.0), workers=n_workers,
+                        scheduler=scheduler)
+    summary["wall_s_last_invocation"] = wall
+    summary["notes"] = list(prev.get("notes", [])) + notes
     write_json_atomic(out / "summary.json", summary)
     return summary
 
@@ -438,7 +450,7 @@ def summarize(rows: list[dict[str, Any]], cfg: StudyConfig, wall_s: float, worke
         ``results.csv`` rows.
     cfg : StudyConfig
     wall_s : float
-        Wall time of this invocation in s.
+        Wall time of the study in s (all invocations of a resumed study).
     workers : int
     scheduler : str or None
 

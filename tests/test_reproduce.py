@@ -1,0 +1,72 @@
+"""``mpcgraph reproduce --fast``: every notebook runs in its short mode and writes every figure.
+
+The notebooks are executed by :func:`mpcgraph_lib.reproduce.run_notebooks` with the figures and
+recordings redirected to temporary folders, so the repository's ``figures/`` and
+``recordings/`` (and any Monte Carlo study in it) are never touched; in the short mode the
+notebooks themselves must not be rewritten.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from mpcgraph_lib import reproduce
+
+#: Every file the notebooks write to ``S.figures``, by notebook.
+EXPECTED = {
+    "02_neighborhood_graph": ["fig02_node_generation.png", "fig03_edge_cost.png", "fig07a_graph.png", "fig07b_route.png",
+                              "fig09a_map.png", "fig09b_graph.png", "fig09c_route.png", "node_counts.png"],
+    "03_terminal_ingredients": ["terminal_region.png", "terminal_decay.png"],
+    "04_fully_actuated_nominal": ["fig07c_trajectory.png", "fig07d_forces.png", "fig07e_speeds.png"],
+    "05_fully_actuated_monte_carlo": ["fig08a_mc_trajectories.png", "fig08b_noisy_vs_nominal.png", "fig08c_forces.png"],
+    "06_differential_pearl_harbor": ["fig09d_trajectory.png", "fig09e_forces.png", "fig09f_speeds.png"],
+    "07_differential_monte_carlo": ["fig10a_mc_trajectories.png", "fig10b_noisy_vs_nominal.png", "fig10c_forces.png"],
+    "08_results": ["results.md"],
+}
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def test_expected_names_match_the_notebooks():
+    """The list above is the set of file names the notebooks' sources write (no more, no less)."""
+    import nbformat
+
+    written = set()
+    for path in reproduce.notebook_paths():
+        nb = nbformat.read(path, as_version=4)
+        src = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+        written |= set(re.findall(r"""savefig\([^)]*?["']([\w.-]+\.png)["']""", src))
+        written |= set(re.findall(r"""S\.figures\s*/\s*["']([\w.-]+\.md)["']""", src))
+    expected = {name for names in EXPECTED.values() for name in names}
+    assert written == expected, {"not expected": sorted(written - expected), "not written": sorted(expected - written)}
+    assert {p.stem for p in reproduce.notebook_paths()} >= set(EXPECTED)
+
+
+@pytest.mark.slow
+def test_reproduce_fast_writes_every_figure(tmp_path, monkeypatch):
+    figures, recordings = tmp_path / "figures", tmp_path / "recordings"
+    monkeypatch.setenv("MPCGRAPH_FIGURES", str(figures))
+    monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(recordings))
+    monkeypatch.setenv("MPCGRAPH_FAST", "1")        # run_notebooks sets it; monkeypatch restores it afterwards
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    before = {p: p.read_bytes() for p in reproduce.notebook_paths()}
+
+    times = reproduce.run_notebooks(fast=True, timeout=1800)
+
+    assert [name for name, _ in times] == [p.name for p in before]
+    assert {p: p.read_bytes() for p in reproduce.notebook_paths()} == before, "the short mode rewrote a notebook"
+    missing, bad = [], []
+    for names in EXPECTED.values():
+        for name in names:
+            f = figures / name
+            if not f.is_file():
+                missing.append(name)
+            elif f.suffix == ".png" and (f.stat().st_size < 10_000 or f.read_bytes()[:8] != PNG_MAGIC):
+                bad.append(name)
+    assert not missing and not bad, {"missing": missing, "not a sensible PNG": bad}
+    table = (figures / "results.md").read_text()
+    assert "Table C" in table and "fully actuated" in table and "differential" in table
+    # the short-mode studies went to the temporary recordings folder, complete
+    for name in ("fully-actuated", "differential"):
+        assert (recordings / "montecarlo-fast" / name / "summary.json").is_file()
