@@ -374,7 +374,11 @@ def test_vessel_document_must_be_a_table():
 
 @given(arrays(np.float64, 6, elements=finite(-2, 2)), st.integers(1, 4), finite(0.01, 0.1))
 def test_rk4_substeps_converge_to_the_same_state(x0, substeps, dt):
-    """RK4 converges at (about) fourth order: halving the step cuts the error by well over 8x."""
+    """RK4 converges: halving the step cuts the error at least in half.
+
+    The damping terms |u|u, |v|v, |r|r are only once differentiable at rest, so across a
+    velocity zero crossing RK4 loses its fourth order (about second order remains).
+    """
     v = vessels.load_vessel(FULL)
 
     def f(x, F):
@@ -386,4 +390,4 @@ def test_rk4_substeps_converge_to_the_same_state(x0, substeps, dt):
     ref = vessels.rk4_step(f, x0, F, dt, 32 * substeps)
     assert np.all(np.isfinite(a))
     e1, e2 = np.max(np.abs(a - ref)), np.max(np.abs(b - ref))
-    assert e2 <= e1 / 8 + 1e-13
+    assert e2 <= e1 / 2 + 1e-13
