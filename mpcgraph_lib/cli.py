@@ -57,8 +57,11 @@ def _nonneg_int(text: str) -> int:
 
 
 def _pos_int(text: str) -> int:
-    v = _nonneg_int(text)
-    if v == 0:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return v
 
@@ -225,8 +228,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     sc = _scenario_from_args(args)
     noise = ActuatorNoise(args.snr, sc.saturation, snr_db=args.snr_db) if args.snr is not None else None
-    out = prepare_out_dir(args.out or Path("runs") / f"{sc.name}-seed{args.seed}", "summary.json", force=args.force)
-    mission = prepare(sc)
+    out = args.out or Path("runs") / f"{sc.name}-seed{args.seed}"
+    prepare_out_dir(out, "summary.json", force=args.force, create=False)   # refuse before the slow part
+    mission = prepare(sc)                     # a bad start or goal fails here, before the NMPC is built
+    out = prepare_out_dir(out, "summary.json", force=args.force)
     print(f"{sc.name}: {mission.graph.n_nodes} nodes, route of {len(mission.policy.route)} nodes; "
           f"NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}", flush=True)
     run = run_mission(mission, seed=args.seed, noise=noise)

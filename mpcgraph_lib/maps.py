@@ -174,7 +174,7 @@ def load_map(name_or_path: str | Path) -> Map:
         raise MapError(f"{path}: map file is {size} bytes, more than the limit of {MAX_MAP_BYTES} bytes")
     try:
         doc = json.loads(path.read_bytes())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError, integers beyond the digit limit
         raise MapError(f"{path}: not valid JSON ({exc})") from None
     except RecursionError:
         raise MapError(f"{path}: JSON nested too deeply") from None
@@ -191,7 +191,8 @@ def _check_coords(coords: Any, where: str, depth: int = 0) -> None:
         if len(coords) < 2 or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in coords):
             raise MapError(f"{where}: a position must be [x, y] numbers, got {coords!r}")
         for c in coords[:2]:
-            if not math.isfinite(c):
+            # floats only: math.isfinite overflows on huge JSON integers, which the next test refuses
+            if isinstance(c, float) and not math.isfinite(c):
                 raise MapError(f"{where}: coordinate {c!r} is not finite")
             if abs(c) > MAX_COORD_M:
                 raise MapError(f"{where}: coordinate {c!r} m is beyond {MAX_COORD_M:g} m (not a local metric frame?)")
@@ -208,6 +209,8 @@ def _check_rings(geom: dict, where: str) -> None:
         for ring in poly:
             if not isinstance(ring, list) or len(ring) < 4:
                 raise MapError(f"{where}: a ring needs at least 4 positions, got {len(ring) if isinstance(ring, list) else ring!r}")
+            if not all(isinstance(pt, list) and pt and not isinstance(pt[0], list) for pt in ring):
+                raise MapError(f"{where}: coordinates nested wrongly for a {geom['type']} (a ring must list [x, y] positions)")
             if ring[0][:2] != ring[-1][:2]:
                 raise MapError(f"{where}: ring not closed (first {ring[0]!r} != last {ring[-1]!r})")
 
@@ -308,8 +311,9 @@ def map_from_geojson(doc: Any, name: str = "map", source: str = "<geojson>") -> 
         warnings.append("no workspace feature: using the bounding box of the obstacles")
     else:
         raise MapError(f"{src}: no workspace and no obstacles")
-    if not ws.area > 0:
-        raise MapError(f"{src}: workspace has zero area (bounds {tuple(ws.bounds)})")
+    # "collinear" points written with rounded decimals make a sliver of ~1e-15 m^2: zero area too
+    if not ws.area > 1e-12 * ws.length ** 2:
+        raise MapError(f"{src}: workspace has zero area (bounds {tuple(ws.bounds)}, area {ws.area:.3g} m^2)")
     obst = _as_multi(obst.intersection(ws)) if not obst.is_empty else MultiPolygon()
     free = _polygonal(ws.difference(obst)) if not obst.is_empty else ws
     if free.is_empty or free.area <= 1e-9 * ws.area:

@@ -105,7 +105,8 @@ def write_json_atomic(path: str | Path, doc: Any) -> Path:
     return write_text_atomic(path, json.dumps(to_jsonable(doc), indent=1, allow_nan=False) + "\n")
 
 
-def prepare_out_dir(out: str | Path, marker: str, force: bool = False, resume: bool = False) -> Path:
+def prepare_out_dir(out: str | Path, marker: str, force: bool = False, resume: bool = False,
+                    create: bool = True) -> Path:
     """Check and create an output folder.
 
     Parameters
@@ -118,6 +119,9 @@ def prepare_out_dir(out: str | Path, marker: str, force: bool = False, resume: b
         Allow overwriting earlier results.
     resume : bool, optional
         Earlier results are expected and kept (a resumed study).
+    create : bool, optional
+        Create the folder (default).  ``False`` only checks, writing nothing: a missing
+        folder must then be creatable in its nearest existing parent.
 
     Returns
     -------
@@ -134,6 +138,15 @@ def prepare_out_dir(out: str | Path, marker: str, force: bool = False, resume: b
         raise ConfigError(f"--out {str(out)!r} is a file, not a folder")
     if (out / marker).exists() and not (force or resume):
         raise ConfigError(f"--out {str(out)!r} already holds results ({marker}); use --force to overwrite")
+    if not create:
+        parent = out
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir():
+            raise ConfigError(f"--out {str(out)!r} cannot be created ({str(parent)!r} is a file)")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise ConfigError(f"--out {str(out)!r} is not writable")
+        return out
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

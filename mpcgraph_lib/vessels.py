@@ -331,9 +331,13 @@ def _resolve(name_or_path: str | Path) -> Path:
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise VesselError(f"{where} must be a number, got {value!r}")
-    if not math.isfinite(value):
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise VesselError(f"{where} must be finite, got an integer of {value.bit_length()} bits") from None
+    if not math.isfinite(x):
         raise VesselError(f"{where} must be finite, got {value!r}")
-    return float(value)
+    return x
 
 
 def _param(doc: dict, section: str, name: str, unit: str, src: str) -> tuple[Any, str]:
@@ -404,7 +408,7 @@ def vessel_from_dict(doc: dict, src: str = "<vessel>") -> Vessel:
         raise VesselError(f"{src}: thrusters.T must be {{ value = [[...],[...],[...]], unit = \"{_T_UNIT}\" }}")
     try:
         T = np.array(t_entry.get("value"), dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise VesselError(f"{src}: thrusters.T is not a numeric matrix: {t_entry.get('value')!r}") from None
     if T.ndim != 2 or T.shape[0] != 3 or T.shape[1] < 1:
         raise VesselError(f"{src}: thrusters.T must be 3 x m (rows X, Y, N), got shape {T.shape}")
@@ -433,6 +437,8 @@ def vessel_from_dict(doc: dict, src: str = "<vessel>") -> Vessel:
         sources=sources,
     )
     M = vessel.M
+    if not np.all(np.isfinite(M)):
+        raise VesselError(f"{src}: inertia matrix M = M_RB + M_A overflows, got {M.tolist()}")
     if not np.allclose(M, M.T) or np.min(np.linalg.eigvalsh(0.5 * (M + M.T))) <= 0:
         raise VesselError(f"{src}: inertia matrix M = M_RB + M_A must be symmetric positive definite, got {M.tolist()}")
     if np.any(np.diag(vessel.D_linear) < 0) or np.any(vessel.D_quadratic < 0):
@@ -461,6 +467,9 @@ def load_vessel(name_or_path: str | Path) -> Vessel:
     path = _resolve(name_or_path)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise VesselError(f"{path}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    except ValueError as exc:  # TOMLDecodeError, UnicodeDecodeError, integers beyond the digit limit
+        msg = str(exc).splitlines()
+        raise VesselError(f"{path}: not valid TOML ({msg[0] if msg else type(exc).__name__})") from None
+    except RecursionError:
+        raise VesselError(f"{path}: TOML nested too deeply") from None
     return vessel_from_dict(doc, str(path))
