@@ -5,7 +5,7 @@ Every notebook starts with ``S = notebook_settings()``:
 * ``S.fast`` is true when the environment variable ``MPCGRAPH_FAST=1`` is set (the test suite
   and ``mpcgraph reproduce --fast``): fewer seeds and runs, same code;
 * ``S.figures`` is the folder for figures (``MPCGRAPH_FIGURES``, default ``figures/`` of the
-  repository);
+  repository, ``figures/fast/`` in the short mode, so a test run never overwrites the figures);
 * ``S.recordings`` is the folder for Rerun recordings (``MPCGRAPH_RECORDINGS``, default
   ``recordings/``, ignored by git).
 
@@ -51,8 +51,10 @@ def notebook_settings() -> NotebookSettings:
     """Read ``MPCGRAPH_FAST``, ``MPCGRAPH_FIGURES`` and ``MPCGRAPH_RECORDINGS``; create the folders."""
     root = repository_root()
     fast = os.environ.get("MPCGRAPH_FAST", "0") not in ("", "0", "false", "False")
-    figures = Path(os.environ.get("MPCGRAPH_FIGURES", root / "figures"))
-    recordings = Path(os.environ.get("MPCGRAPH_RECORDINGS", root / "recordings"))
+    # the short mode never overwrites the full-mode figures kept in the repository
+    sub = ("fast",) if fast else ()
+    figures = Path(os.environ.get("MPCGRAPH_FIGURES", root.joinpath("figures", *sub)))
+    recordings = Path(os.environ.get("MPCGRAPH_RECORDINGS", root.joinpath("recordings", *sub)))
     figures.mkdir(parents=True, exist_ok=True)
     recordings.mkdir(parents=True, exist_ok=True)
     return NotebookSettings(fast=fast, figures=figures, recordings=recordings)
