@@ -34,12 +34,12 @@ import shutil
 import subprocess
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .errors import ConfigError
+from .resources import cache_dir
 from .terminal import TerminalIngredients
 from .vessels import CASADI, Vessel, rk4_step, state_derivative
 
@@ -211,11 +211,6 @@ class _Warm:
     lam_g: np.ndarray | None = None
 
 
-def _cache_dir() -> Path:
-    """Folder of compiled NMPC code (``MPCGRAPH_CACHE``, default ``~/.cache/mpcgraph``)."""
-    return Path(os.environ.get("MPCGRAPH_CACHE", Path.home() / ".cache" / "mpcgraph"))
-
-
 def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
     """Compile a CasADi function to a shared library once, keyed by its code, and load it.
 
@@ -242,7 +237,7 @@ def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
     cg.add(f)
     src = cg.dump()
     key = hashlib.sha1((src + " ".join(flags) + ca.__version__).encode()).hexdigest()[:16]
-    cache = _cache_dir()
+    cache = cache_dir()
     so = cache / f"{f.name()}_{key}.so"
     if not so.exists():
         cc = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
@@ -271,11 +266,19 @@ _HPIPM = {"mode": "speed", "iter_max": 60, "res_g_max": 1e-6, "res_b_max": 1e-6,
           "res_m_max": 1e-6}
 
 
+#: Acceptance of a fused RTI step's QP solution: largest violation of the linearised constraints
+#: (units of the constrained quantities: m, m/s, rad/s, N) and the stationarity residual
+#: ``|H dw + g + A' lam_a + lam_x|_inf`` (units of the cost gradient).  HPIPM's own residual
+#: tolerances are 1e-6; these leave room for its scaling.
+_QP_PRIMAL_TOL = 1e-5
+_QP_DUAL_TOL = 1e-4
+
+
 class NodeMPC:
     """The NMPC of one vessel and configuration, built once and reused for every node.
 
     The decision vector is ordered by stage, ``w = [x_0, u_0, x_1, u_1, ..., x_N]`` with
-    ``u_k = [F_k, s_k]`` (thrust and the four slacks), and the constraints by stage,
+    ``u_k = [F_k, s_k]`` (thrust and the stage's two slacks), and the constraints by stage,
     ``g = [gap_0, con_0, gap_1, con_1, ...]`` with ``gap_k = x_{k+1} - F(x_k, u_k)`` and ``con_k``
     written in ``(x_k, u_k)`` only, so that HPIPM detects the optimal-control structure.
 
@@ -334,16 +337,16 @@ class NodeMPC:
         X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
         self._sl = {}
         for k in range(N):
-            nu_k = nF + 4 + (1 if (use_set and k == N - 1) else 0)
+            nu_k = nF + 2 + (1 if (use_set and k == N - 1) else 0)
             U = ca.SX.sym(f"u{k}", nu_k)
-            Fk, sk = U[:nF], U[nF:nF + 4]
+            Fk, sp, sv = U[:nF], U[nF], U[nF + 1]
             w_parts += [X[k], U]
             lbw += [-ca.inf] * nx + [b.F_min] * nF + [0.0] * (nu_k - nF)
             ubw += [ca.inf] * nx + [b.F_max] * nF + [ca.inf] * (nu_k - nF)
             w_lab += [(k, j) for j in range(nx + nu_k)]
             ek = err(X[k])
             J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
-            J += cfg.soft_l1 * ca.sum1(sk) + cfg.soft_l2 * ca.sumsqr(sk)
+            J += cfg.soft_l1 * (sp + sv) + cfg.soft_l2 * (sp ** 2 + sv ** 2)
             xn = step(X[k], Fk)
             g_parts.append(X[k + 1] - xn)
             lbg += [0.0] * nx
@@ -354,14 +357,17 @@ class NodeMPC:
                 lbg += [0.0] * nx
                 ubg += [0.0] * nx
             # soft rectangle (20a) and surge / yaw-rate bounds (20b-c) on x_{k+1} = F(x_k, F_k)
-            con += [xn[0] + sk[0] - rect[0] - mp, rect[2] - mp - xn[0] + sk[0],
-                    xn[1] + sk[1] - rect[1] - mp, rect[3] - mp - xn[1] + sk[1],
-                    xn[3] + sk[2] - b.u_min - mu, b.u_max - mu - xn[3] + sk[2],
-                    xn[5] + sk[3] - b.r_min - mr, b.r_max - mr - xn[5] + sk[3]]
+            # two slacks per stage: sp (m) shared by the four rectangle sides, sv shared by the
+            # surge (m/s) and yaw-rate (rad/s) bounds -- an exact L1 penalty on the stage's largest
+            # violation of each kind, with nF + 2 QP inputs per stage instead of nF + 4
+            con += [xn[0] + sp - rect[0] - mp, rect[2] - mp - xn[0] + sp,
+                    xn[1] + sp - rect[1] - mp, rect[3] - mp - xn[1] + sp,
+                    xn[3] + sv - b.u_min - mu, b.u_max - mu - xn[3] + sv,
+                    xn[5] + sv - b.r_min - mr, b.r_max - mr - xn[5] + sv]
             lbg += [0.0] * 8
             ubg += [ca.inf] * 8
             if use_set and k == N - 1:
-                sT = U[nF + 4]
+                sT = U[nF + 2]
                 eN = err(xn)
                 # soft terminal region (10), active only when use_T = 1 (goal node)
                 con.append(use_T * (ca.mtimes([eN.T, Pm, eN]) - alpha) - sT)
@@ -420,6 +426,31 @@ class NodeMPC:
         self._qp_robust = ca.conic("node_qp_robust", "hpipm", qp_structure,
                                    {"error_on_fail": False, "print_time": False,
                                     "hpipm": dict(_HPIPM, mode="robust", iter_max=300)})
+        self._rti = self._fused_step()
+
+    def _fused_step(self) -> Any:
+        """One SQP iteration (linearisation, QP, update) as a single CasADi call.
+
+        The problem data then never crosses into Python, which halves the cost of an iteration
+        on these small QPs.  HPIPM's return status is not visible through an embedded call, so
+        the step also returns the QP's own optimality residuals (primal infeasibility of the
+        linearised constraints and the stationarity residual), which :meth:`solve` checks.
+        """
+        import casadi as ca
+
+        W = ca.MX.sym("w", self._nw)
+        Pp = ca.MX.sym("p", self._nlp["p"].numel())
+        Lam = ca.MX.sym("lam", self._ng)
+        H, grad, g0, A = self._lin(W, Pp, Lam)
+        lbx, ubx = ca.DM(self._lbw) - W, ca.DM(self._ubw) - W
+        lba, uba = ca.DM(self._lbg) - g0, ca.DM(self._ubg) - g0
+        sol = self._qp(h=H, g=grad, a=A, lbx=lbx, ubx=ubx, lba=lba, uba=uba)
+        dw, lam_a, lam_x = sol["x"], sol["lam_a"], sol["lam_x"]
+        Adw = ca.mtimes(A, dw)
+        r_primal = ca.mmax(ca.vertcat(ca.fmax(lba - Adw, 0), ca.fmax(Adw - uba, 0),
+                                      ca.fmax(lbx - dw, 0), ca.fmax(dw - ubx, 0)))
+        r_dual = ca.norm_inf(ca.mtimes(H, dw) + grad + ca.mtimes(A.T, lam_a) + lam_x)
+        return ca.Function("rti_step", [W, Pp, Lam], [W + dw, lam_a, r_primal, r_dual])
 
     def _ipopt_solver(self) -> Any:
         """The warm-started IPOPT solver of the full NLP (the baseline, and the RTI's rescue)."""
@@ -522,16 +553,17 @@ class NodeMPC:
                 wv, lam = w0, (lam_g if lam_g is not None else np.zeros(self._ng))
                 success, status = True, ""
                 for _ in range(n_it):
+                    w_new, lam_new, r_p, r_d = self._rti(wv, p, lam)
+                    if float(r_p) <= _QP_PRIMAL_TOL and float(r_d) <= _QP_DUAL_TOL:
+                        wv, lam = np.array(w_new).ravel(), np.array(lam_new).ravel()
+                        continue
+                    # not solved to tolerance: the same QP again, by robust HPIPM with its status
+                    self.robust_qp_calls += 1
                     H, gf, g0, A = self._lin(wv, p, lam)
                     g0 = np.array(g0).ravel()
-                    qp_args = dict(h=H, g=gf, a=A, lbx=self._lbw - wv, ubx=self._ubw - wv,
-                                   lba=self._lbg - g0, uba=self._ubg - g0)
-                    sol = self._qp(**qp_args)
-                    st = self._qp.stats()
-                    if not st.get("success", False):
-                        sol = self._qp_robust(**qp_args)
-                        st = self._qp_robust.stats()
-                        self.robust_qp_calls += 1
+                    sol = self._qp_robust(h=H, g=gf, a=A, lbx=self._lbw - wv, ubx=self._ubw - wv,
+                                          lba=self._lbg - g0, uba=self._ubg - g0)
+                    st = self._qp_robust.stats()
                     if not st.get("success", False):
                         success, status = False, f"hpipm status {st.get('return_status', '')}"
                         break
