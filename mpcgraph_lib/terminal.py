@@ -28,12 +28,17 @@ A vessel whose linearisation fails the PBH test for an eigenvalue with non-negat
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .errors import MpcGraphError
+from .outputs import to_jsonable, write_json_atomic
+from .resources import cache_dir
 from .vessels import Vessel, state_derivative
 
 __all__ = ["TerminalIngredients", "NoTerminalIngredients", "terminal_ingredients", "linearize",
@@ -261,7 +266,8 @@ def _worst_on_shell(gap: Any, P: np.ndarray, level: float, starts: np.ndarray) -
 
 def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5,
                          n_directions: int = 4000, n_shells: int = 25, safety: float = 0.9,
-                         seed: int = 0, n_refine_starts: int = 8, n_refine_rounds: int = 10) -> TerminalIngredients:
+                         seed: int = 0, n_refine_starts: int = 8, n_refine_rounds: int = 10,
+                         cache: bool = True) -> TerminalIngredients:
     """LQR gain, Lyapunov terminal weight and terminal region of a vessel.
 
     Parameters
@@ -285,6 +291,11 @@ def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5
     n_refine_rounds : int, optional
         Each violation found lowers the level along its direction (and ``safety`` is applied);
         at most this many rounds.
+    cache : bool, optional
+        Reuse the result of an earlier call with the same vessel, weights and settings: a JSON
+        file in :func:`~mpcgraph_lib.resources.cache_dir`, keyed by a hash of those and of the
+        code of this module and of the vessel model.  The search takes seconds; every Monte Carlo
+        worker would otherwise repeat it.
 
     Returns
     -------
@@ -295,8 +306,6 @@ def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5
     NoTerminalIngredients
         If the linearisation at rest is not stabilizable.
     """
-    import control
-
     Q = np.diag(Q) if np.ndim(Q) == 1 else np.asarray(Q, dtype=float)
     R = np.diag(R) if np.ndim(R) == 1 else np.asarray(R, dtype=float)
     if not 0 < kappa_frac < 1:
@@ -308,6 +317,47 @@ def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5
             f"vessel {vessel.name!r}: linearisation at rest is not stabilizable "
             f"(PBH rank test fails at eigenvalue {bad[0].real:.3g}{bad[0].imag:+.3g}j), "
             "so no LQR terminal cost or terminal region exists")
+    settings = dict(kappa_frac=kappa_frac, n_directions=n_directions, n_shells=n_shells, safety=safety,
+                    seed=seed, n_refine_starts=n_refine_starts, n_refine_rounds=n_refine_rounds)
+    path = _cache_path(vessel, Q, R, settings) if cache else None
+    if path is not None and path.exists():
+        try:
+            return _from_cache(json.loads(path.read_text()), Q, R)
+        except (OSError, ValueError, KeyError, TypeError):
+            pass                                   # unreadable: compute again and overwrite
+    result = _compute(vessel, Q, R, A, B, **settings)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(path, result.to_dict())
+        except OSError:
+            pass                                   # a read-only cache only costs time
+    return result
+
+
+def _cache_path(vessel: Vessel, Q: np.ndarray, R: np.ndarray, settings: dict[str, Any]) -> Path:
+    """Cache file of one terminal-ingredients computation, keyed by everything it depends on."""
+    from . import vessels as vessels_module
+
+    code = Path(__file__).read_bytes() + Path(vessels_module.__file__).read_bytes()
+    doc = {"vessel": to_jsonable(asdict(vessel)), "Q": Q.tolist(), "R": R.tolist(), "settings": settings,
+           "numpy": np.__version__}
+    key = hashlib.sha1(code + json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+    return cache_dir() / f"terminal_{vessel.name}_{key}.json"
+
+
+def _from_cache(doc: dict[str, Any], Q: np.ndarray, R: np.ndarray) -> TerminalIngredients:
+    arr = lambda k: np.array(doc[k], dtype=float)  # noqa: E731
+    eig = np.array([complex(re, im) for re, im in doc["eig_AK"]])
+    return TerminalIngredients(A=arr("A"), B=arr("B"), Q=Q, R=R, K=arr("K"), eig_AK=eig, kappa=float(doc["kappa"]),
+                               P=arr("P"), alpha_1=float(doc["alpha_1"]), alpha=float(doc["alpha"]))
+
+
+def _compute(vessel: Vessel, Q: np.ndarray, R: np.ndarray, A: np.ndarray, B: np.ndarray, kappa_frac: float,
+             n_directions: int, n_shells: int, safety: float, seed: int, n_refine_starts: int,
+             n_refine_rounds: int) -> TerminalIngredients:
+    import control
+
     K_lqr, _, _ = control.lqr(A, B, Q, R)
     K = -np.asarray(K_lqr)
     A_K = A + B @ K

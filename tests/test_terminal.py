@@ -19,8 +19,28 @@ def full(vessel):
 
 @pytest.fixture(scope="module")
 def ti(full):
-    """Terminal ingredients, computed once (about a second or more)."""
-    return terminal.terminal_ingredients(full, Q, 0.01 * np.eye(full.n_thrusters))
+    """Terminal ingredients, computed once (about a second or more), never read from the cache."""
+    return terminal.terminal_ingredients(full, Q, 0.01 * np.eye(full.n_thrusters), cache=False)
+
+
+def test_cache_returns_the_computed_result(ti, full, tmp_path, monkeypatch):
+    """A cached result is bit-identical to the computation; a corrupt cache file is recomputed."""
+    monkeypatch.setenv("MPCGRAPH_CACHE", str(tmp_path))
+    R = 0.01 * np.eye(full.n_thrusters)
+    first = terminal.terminal_ingredients(full, Q, R)
+    files = list(tmp_path.glob("terminal_*.json"))
+    assert len(files) == 1
+    for corrupt in (None, "{not json", '{"A": 1}'):
+        if corrupt is not None:
+            files[0].write_text(corrupt)
+        again = terminal.terminal_ingredients(full, Q, R)
+        for name in ("A", "B", "Q", "R", "K", "eig_AK", "P"):
+            np.testing.assert_array_equal(getattr(again, name), getattr(ti, name))
+            np.testing.assert_array_equal(getattr(first, name), getattr(ti, name))
+        assert (again.kappa, again.alpha_1, again.alpha) == (ti.kappa, ti.alpha_1, ti.alpha)
+    # other weights are another computation, with another cache file
+    terminal.terminal_ingredients(full, 2 * Q, R)
+    assert len(list(tmp_path.glob("terminal_*.json"))) == 2
 
 
 def in_ellipsoid(P: np.ndarray, level: float, n: int, seed: int, boundary: bool) -> np.ndarray:
