@@ -65,7 +65,7 @@ def notebook_paths() -> list[Path]:
     return sorted((repository_root() / "notebooks").glob("[0-9][0-9]_*.ipynb"))
 
 
-def run_notebooks(fast: bool = False, timeout: int = 3600) -> list[tuple[str, float]]:
+def run_notebooks(fast: bool = False, timeout: int = 6 * 3600) -> list[tuple[str, float]]:
     """Execute the numbered notebooks in order, in place (outputs kept), and return their wall times.
 
     Parameters
@@ -73,7 +73,7 @@ def run_notebooks(fast: bool = False, timeout: int = 3600) -> list[tuple[str, fl
     fast : bool, optional
         Run the short mode (``MPCGRAPH_FAST=1``).
     timeout : int, optional
-        Per-cell timeout in s.
+        Per-cell timeout in s (a 1000-run study is one cell: on 2 cores the differential one takes about an hour).
 
     Returns
     -------

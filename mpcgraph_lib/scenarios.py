@@ -89,7 +89,7 @@ SCENARIOS: dict[str, Scenario] = {
         goal=(170.0, 100.0),
         graph_seed=4,
         mpc=MPCConfig(horizon=40, dt=0.25, Q=(1.0, 1.0, 0.5, 0.1, 0.1, 0.1), terminal="lqr", rti_iterations=2,
-                      terminal_scale=10.0, terminal_set=False),
+                      terminal_scale=10.0, terminal_set=False, margin=(0.4, 0.01, 0.02)),
         t_max=600.0,
         description="Paper Sec. V.B: differential-thrust USV (2 stern thrusters) in Pearl Harbor at 1:50",
     ),
