@@ -23,12 +23,23 @@ from mpcgraph_lib.mpc import SOLVERS
 from mpcgraph_lib.outputs import write_json_atomic
 
 
+def configurations(base: scenarios.Scenario) -> list[tuple[str, dict]]:
+    """The solver configurations compared on a scenario: the IPOPT baseline first, then every other
+    solver with the scenario's settings, then the classic one-iteration RTI where the scenario
+    takes more iterations per sample."""
+    confs = [("ipopt", {"solver": "ipopt"})]
+    confs += [(s, {"solver": s}) for s in SOLVERS if s != "ipopt"]
+    if base.mpc.rti_iterations != 1:
+        confs.append(("rti-1it", {"solver": "rti", "rti_iterations": 1}))
+    return confs
+
+
 def nmpc_table(repeats: int) -> list[dict]:
     rows = []
     for name in ("fully-actuated", "differential"):
         base = scenarios.get_scenario(name)
-        for solver in ("ipopt",) + tuple(s for s in SOLVERS if s != "ipopt"):
-            sc = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=solver))
+        for solver, changes in configurations(base):
+            sc = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, **changes))
             mission = simulate.prepare(sc)
             ms, cost, ok, steps, reasons, viol = [], [], True, 0, [], []
             for _ in range(repeats):
@@ -89,8 +100,9 @@ def graph_table(seeds: int) -> dict:
     return out
 
 
-def mc_table(runs: int) -> dict:
-    """Runs per second of a fully actuated study with 1 and 2 local workers (worker start-up included)."""
+def mc_table(runs: int, diff_runs: int) -> dict:
+    """Runs per second of a fully actuated study with 1 and 2 local workers (worker start-up included),
+    and of a differential study on all cores."""
     cfg = montecarlo.StudyConfig(scenarios.get_scenario("fully-actuated"), snr=1.0)
     with tempfile.TemporaryDirectory() as d:                     # fill the compiled-code cache once
         montecarlo.run_many(cfg, 1, Path(d) / "mc", workers=1, progress=False)
@@ -102,7 +114,48 @@ def mc_table(runs: int) -> dict:
             wall = time.perf_counter() - t0
         res[w] = {"runs": runs, "wall_s": wall, "runs_per_s": runs / wall, "rate": s["rate"]}
     res["speedup_2_vs_1"] = res[2]["runs_per_s"] / res[1]["runs_per_s"]
+    # the differential study on all workers, to project the time of the two 1000-run studies
+    cfg_d = montecarlo.StudyConfig(scenarios.get_scenario("differential"), snr=1.0)
+    w = os.cpu_count() or 1
+    with tempfile.TemporaryDirectory() as d:
+        montecarlo.run_many(cfg_d, 1, Path(d) / "mc", workers=1, progress=False)    # caches
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        montecarlo.run_many(cfg_d, diff_runs, Path(d) / "mc", workers=w, progress=False)
+        wall = time.perf_counter() - t0
+    res["differential"] = {"runs": diff_runs, "workers": w, "wall_s": wall, "runs_per_s": diff_runs / wall}
+    res["projected_two_studies_s"] = 1000 / res[2]["runs_per_s"] + 1000 / res["differential"]["runs_per_s"]
     return res
+
+
+TARGETS = (  # issue: performance targets (medians on a 2-core machine)
+    ("fully-actuated NMPC median <= 0.5 ms", lambda r: _nmpc(r, "fully-actuated")["median_ms"], "<=", 0.5),
+    ("fully-actuated speed-up vs IPOPT >= 10x", lambda r: _nmpc(r, "fully-actuated")["speedup_vs_ipopt"], ">=", 10.0),
+    ("differential NMPC median <= 1 ms", lambda r: _nmpc(r, "differential")["median_ms"], "<=", 1.0),
+    ("differential speed-up vs IPOPT >= 10x", lambda r: _nmpc(r, "differential")["speedup_vs_ipopt"], ">=", 10.0),
+    ("fully-actuated closed-loop cost / IPOPT <= 1.05", lambda r: _nmpc(r, "fully-actuated")["cost_vs_ipopt"], "<=", 1.05),
+    ("differential closed-loop cost / IPOPT <= 1.05", lambda r: _nmpc(r, "differential")["cost_vs_ipopt"], "<=", 1.05),
+    ("nominal runs: goal, zero violations (count of failing runs)",
+     lambda r: sum((not x["success"]) or x["violations"] > 0 for x in r["nmpc"] if x["solver"] == "rti"), "<=", 0),
+    ("pearl-harbor graph <= 0.5 s", lambda r: r["graph"]["pearl_harbor_s"], "<=", 0.5),
+    ("Monte Carlo 2 workers / 1 worker >= 1.8x", lambda r: r["montecarlo"]["speedup_2_vs_1"], ">=", 1.8),
+    ("both 1000-run studies <= 600 s (projected)", lambda r: r["montecarlo"]["projected_two_studies_s"], "<=", 600.0),
+)
+
+
+def _nmpc(results: dict, scenario: str) -> dict:
+    """The row of the default solver of a scenario."""
+    default = scenarios.get_scenario(scenario).mpc.solver
+    return next(x for x in results["nmpc"] if x["scenario"] == scenario and x["solver"] == default)
+
+
+def check_targets(results: dict) -> list[dict]:
+    rows = []
+    for label, value, op, bound in TARGETS:
+        v = float(value(results))
+        met = v <= bound if op == "<=" else v >= bound
+        rows.append({"target": label, "value": v, "bound": bound, "op": op, "met": bool(met)})
+    return rows
 
 
 def main() -> None:
@@ -110,7 +163,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
     args = ap.parse_args()
     results = {"machine": {"cpus": os.cpu_count()}, "nmpc": nmpc_table(1 if args.quick else 2),
-               "graph": graph_table(3 if args.quick else 5), "montecarlo": mc_table(12 if args.quick else 40)}
+               "graph": graph_table(3 if args.quick else 5), "montecarlo": mc_table(12 if args.quick else 40, 4 if args.quick else 12)}
+    results["targets"] = check_targets(results)
     print("\nNMPC per step (closed-loop nominal missions; ratios against warm-started IPOPT in this process)")
     print(f"{'scenario':16s} {'solver':8s} {'median ms':>9s} {'p90 ms':>8s} {'max ms':>8s} {'speed-up':>9s} "
           f"{'cost/IPOPT':>10s} {'goal':>5s} {'viol':>5s}")
@@ -126,6 +180,12 @@ def main() -> None:
     mc = results["montecarlo"]
     print(f"\nMonte Carlo (fully-actuated, SNR 1): 1 worker {mc[1]['runs_per_s']:.2f} runs/s, "
           f"2 workers {mc[2]['runs_per_s']:.2f} runs/s, speed-up {mc['speedup_2_vs_1']:.2f}x")
+    print(f"Monte Carlo (differential, SNR 1, {mc['differential']['workers']} workers): "
+          f"{mc['differential']['runs_per_s']:.2f} runs/s; two 1000-run studies projected at "
+          f"{mc['projected_two_studies_s'] / 60:.1f} min")
+    print("\nTargets")
+    for t in results["targets"]:
+        print(f"  {'met ' if t['met'] else 'MISS'}  {t['target']:62s} {t['value']:10.3f}")
     write_json_atomic(Path(__file__).parent / "results.json", results)
     print("wrote benchmarks/results.json")
 
