@@ -25,12 +25,11 @@ from mpcgraph_lib.outputs import write_json_atomic
 
 def configurations(base: scenarios.Scenario) -> list[tuple[str, dict]]:
     """The solver configurations compared on a scenario: the IPOPT baseline first, then every other
-    solver with the scenario's settings, then the classic one-iteration RTI where the scenario
-    takes more iterations per sample."""
+    solver with the scenario's settings, then the RTI with one SQP iteration more per sample."""
     confs = [("ipopt", {"solver": "ipopt"})]
     confs += [(s, {"solver": s}) for s in SOLVERS if s != "ipopt"]
-    if base.mpc.rti_iterations != 1:
-        confs.append(("rti-1it", {"solver": "rti", "rti_iterations": 1}))
+    more = base.mpc.rti_iterations + 1
+    confs.append((f"rti-{more}it", {"solver": "rti", "rti_iterations": more}))
     return confs
 
 
