@@ -204,11 +204,24 @@ def _scenario_from_args(args: argparse.Namespace) -> Any:
     return custom_scenario(args.map, args.vessel, args.start, args.goal)
 
 
+def _with_solver(sc: Any, solver: str | None) -> Any:
+    """The scenario with its NMPC solver replaced (``None`` keeps the scenario's)."""
+    from dataclasses import replace
+
+    from .mpc import SOLVERS
+
+    if solver is None:
+        return sc
+    if solver not in SOLVERS:
+        raise ConfigError(f"unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
+    return replace(sc, mpc=replace(sc.mpc, solver=solver))
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .outputs import prepare_out_dir, write_run
     from .simulate import ActuatorNoise, prepare, run_mission
 
-    sc = _scenario_from_args(args)
+    sc = _with_solver(_scenario_from_args(args), args.solver)
     noise = ActuatorNoise(args.snr, sc.saturation, snr_db=args.snr_db) if args.snr is not None else None
     out = args.out or Path("runs") / f"{sc.name}-seed{args.seed}"
     prepare_out_dir(out, "summary.json", force=args.force, create=False)   # refuse before the slow part
@@ -232,7 +245,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler is not None:
         raise ConfigError("give either --workers or --scheduler, not both")
-    cfg = StudyConfig(get_scenario(args.scenario), snr=args.snr, snr_db=args.snr_db, seed_base=args.seed)
+    cfg = StudyConfig(_with_solver(get_scenario(args.scenario), args.solver), snr=args.snr, snr_db=args.snr_db,
+                      seed_base=args.seed)
     if args.snr_db is False and not args.snr > 0:
         raise ConfigError(f"--snr must be positive, got {args.snr!r}")
     s = run_many(cfg, args.runs, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -330,6 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default=None, help="output folder (default runs/SCENARIO-seedN)")
     sp.add_argument("--force", action="store_true", help="overwrite results already in --out")
     sp.add_argument("--no-rrd", action="store_true", help="do not write the Rerun recording")
+    sp.add_argument("--solver", default=None, help=_SOLVER_HELP)
     sp.set_defaults(func=_cmd_run)
 
     sp = sub.add_parser("montecarlo", help="many noisy runs on one graph (local pool or Dask cluster)")
@@ -343,6 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, help="output folder; a stopped study there is resumed")
     sp.add_argument("--force", action="store_true", help="discard a study with other settings in --out")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument("--solver", default=None, help=_SOLVER_HELP)
     sp.set_defaults(func=_cmd_montecarlo)
 
     sp = sub.add_parser("view", help="open a .rrd recording in the Rerun viewer")
@@ -358,6 +374,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _POINT_OPTIONS = ("--start", "--goal")
+_SOLVER_HELP = ("NMPC solver: rti (default: one Gauss-Newton SQP step per sample, QP by HPIPM) or ipopt "
+                "(the full NLP to convergence, about 5-8 times slower); written into summary.json")
 
 
 def _join_negative_points(argv: list[str]) -> list[str]:

@@ -87,6 +87,20 @@ def test_montecarlo_unknown_scenario(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_run_unknown_solver(tmp_path, capsys, no_nmpc):
+    out = tmp_path / "out"
+    assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", "--solver", "osqp", "--out", str(out)]),
+                      "unknown solver 'osqp'", "rti", "ipopt")
+    assert not out.exists()
+
+
+def test_montecarlo_unknown_solver(tmp_path, capsys):
+    out = tmp_path / "study"
+    assert_user_error(capsys, run(["montecarlo", "--scenario", "differential", "--solver", "", "--runs", "2",
+                                   "--out", str(out), "--quiet"]), "unknown solver ''")
+    assert not out.exists()
+
+
 def test_montecarlo_runs_minus_three(tmp_path, capsys):
     out = tmp_path / "study"
     code = run(["montecarlo", "--scenario", "fully-actuated", "--runs", "-3", "--out", str(out), "--quiet"])

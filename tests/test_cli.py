@@ -147,6 +147,15 @@ def test_terminal_differential_text(capsys):
     assert "no terminal ingredients" in capsys.readouterr().out
 
 
+def test_run_with_the_ipopt_solver_says_so_in_its_summary(tmp_path, capsys):
+    """``--solver`` selects the baseline NMPC solver; the choice is recorded with the run."""
+    out = tmp_path / "run"
+    assert run(["run", "--scenario", "fully-actuated", "--solver", "ipopt", "--no-rrd", "--out", str(out)]) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["mpc"]["solver"] == "ipopt" and doc["success"] and doc["mpc"]["failures"] == 0
+    assert "NMPC ipopt" in capsys.readouterr().out
+
+
 # ---------------------------------------------------------------------------------------
 # user mistakes: exit 2, one line on stderr, nothing written
 
