@@ -13,36 +13,16 @@ from pathlib import Path
 import pytest
 
 from mpcgraph_lib import maps, simulate
-from mpcgraph_lib.cli import main
+
+from cli_checks import assert_user_error, run
 
 FOUR = ["--map", "four-obstacles", "--vessel", "fully-actuated"]
 OBSTACLE_POINT = "13,11"          # inside the first obstacle of four-obstacles (its representative point)
 
 
-def run(argv: list[str]) -> int:
-    """``main(argv)``; argparse's own errors exit through SystemExit, which counts as the return code."""
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
-
-
 def tree(root: Path) -> list[tuple[str, int]]:
     """Every path below ``root`` with its size (folders as -1): a snapshot to compare."""
     return sorted((str(p.relative_to(root)), -1 if p.is_dir() else p.stat().st_size) for p in root.rglob("*"))
-
-
-def assert_user_error(capsys, code: int, *needles: str) -> str:
-    out, err = capsys.readouterr()
-    assert code == 2, (code, out, err)
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    line = lines[0]
-    assert line.startswith("mpcgraph") and "error:" in line, line
-    assert "Traceback" not in err and "Traceback" not in out
-    for needle in needles:
-        assert needle in line, (needle, line)
-    return line
 
 
 @pytest.fixture

@@ -10,36 +10,14 @@ from pathlib import Path
 import pytest
 
 from mpcgraph_lib import graph, maps, vessels
-from mpcgraph_lib.cli import main
 
+from cli_checks import assert_user_error, run
 from conftest import BUILTIN_MAPS, BUILTIN_VESSELS
 from mapdocs import collection, feature, ring, two_basins, write_json
 
 CONSOLE_SCRIPT = Path(sys.executable).parent / "mpcgraph"
 ROUTE = ["route", "--map", "four-obstacles", "--seed", "1"]
 START_GOAL = ["--start", "3,3", "--goal", "37,37"]
-
-
-def run(argv: list[str]) -> int:
-    """``main(argv)``; argparse's own errors exit through SystemExit, which counts as the return code."""
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
-
-
-def assert_user_error(capsys, code: int, *needles: str) -> str:
-    out, err = capsys.readouterr()
-    assert code == 2, (code, out, err)
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    line = lines[0]
-    assert line.startswith("mpcgraph"), line
-    assert "error:" in line, line
-    assert "Traceback" not in err and "Traceback" not in out
-    for needle in needles:
-        assert needle in line, (needle, line)
-    return line
 
 
 def strip_timing(doc: dict) -> dict:

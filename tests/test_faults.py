@@ -28,6 +28,8 @@ from mpcgraph_lib import montecarlo, scenarios, simulate
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many
 from mpcgraph_lib.mpc import MPCResult
 
+from processes import proc_stats
+
 _BASE = scenarios.get_scenario("fully-actuated")
 FAST_NAME = "fully-actuated-short"
 T_MAX = 6.0
@@ -195,17 +197,7 @@ SCRIPT = textwrap.dedent(f"""
 
 def group_alive(pgid: int) -> list[int]:
     """Live (non-zombie) processes of a process group."""
-    alive = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            fields = stat[stat.rindex(")") + 2:].split()
-            if int(fields[2]) == pgid and fields[0] != "Z":
-                alive.append(int(d.name))
-    return alive
+    return [pid for pid, f in proc_stats().items() if int(f[2]) == pgid and f[0] != "Z"]
 
 
 def test_interrupted_cli_study_is_consistent_and_resumes(reference, tmp_path):

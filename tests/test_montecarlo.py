@@ -30,6 +30,8 @@ from mpcgraph_lib.cli import main
 from mpcgraph_lib.errors import ConfigError
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many, summarize, wilson_interval
 
+from processes import proc_stats
+
 _BASE = scenarios.get_scenario("fully-actuated")
 #: The brief's short scenario: the real one, 2 s long.
 SHORT = dataclasses.replace(_BASE, t_max=2.0)
@@ -109,14 +111,7 @@ def test_two_local_workers_give_the_same_study(short_study, tmp_path):
 
 def own_listening_sockets() -> list[str]:
     """Local addresses (hex, as in /proc/net/tcp*) of the TCP sockets listening in this process tree."""
-    procs = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            procs[int(d.name)] = int(stat[stat.rindex(")") + 2:].split()[1])
+    procs = {pid: int(f[1]) for pid, f in proc_stats().items()}
     tree, grew = {os.getpid()}, True
     while grew:
         new = {pid for pid, ppid in procs.items() if ppid in tree} - tree
