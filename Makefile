@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 UV_VERSION := 0.13.8
 STAMP := $(VENV)/.installed
 
-.PHONY: all reproduce fast test test-fast bench lock clean
+.PHONY: all reproduce fast test test-fast bench lock lint format clean
 
 all: reproduce
 
@@ -24,6 +24,15 @@ reproduce: $(STAMP)
 
 fast: $(STAMP)
 	$(BIN)/mpcgraph reproduce --fast
+
+# ruff, configured in pyproject.toml: lint and formatting check (CI runs this before the tests)
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: $(STAMP)
+	$(BIN)/ruff check --fix .
+	$(BIN)/ruff format .
 
 # the notebooks run in their short mode (MPCGRAPH_FAST=1) under nbval
 test: $(STAMP)

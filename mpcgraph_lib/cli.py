@@ -12,8 +12,9 @@ import json
 import math
 import os
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from .errors import ConfigError, MpcGraphError
 
@@ -99,8 +100,10 @@ def _cmd_maps(args: argparse.Namespace) -> int:
     for name in builtin_maps():
         m = load_map(name)
         x0, y0, x1, y1 = m.bounds
-        print(f"{name:16s} {x1 - x0:g} m x {y1 - y0:g} m, {len(m.obstacles.geoms)} obstacles, "
-              f"free water {m.free.area:.0f} m^2")
+        print(
+            f"{name:16s} {x1 - x0:g} m x {y1 - y0:g} m, {len(m.obstacles.geoms)} obstacles, "
+            f"free water {m.free.area:.0f} m^2"
+        )
     return 0
 
 
@@ -113,13 +116,17 @@ def _cmd_vessel_show(args: argparse.Namespace) -> int:
         return 0
     b = v.bounds
     print(f"{v.name}: {v.description}")
-    print(f"  mass {v.m:g} kg, I_z {v.I_z:g} kg m^2, x_g {v.x_g:g} m, {v.n_thrusters} thrusters "
-          f"({', '.join(v.thruster_names)})")
+    print(
+        f"  mass {v.m:g} kg, I_z {v.I_z:g} kg m^2, x_g {v.x_g:g} m, {v.n_thrusters} thrusters "
+        f"({', '.join(v.thruster_names)})"
+    )
     print(f"  M = {v.M.tolist()}")
     print(f"  D_linear = {v.D_linear.tolist()}, D_quadratic = {v.D_quadratic.tolist()}")
     print(f"  T = {v.T.tolist()}")
-    print(f"  bounds: F in [{b.F_min:g}, {b.F_max:g}] N, u in [{b.u_min:g}, {b.u_max:g}] m/s, "
-          f"r in [{b.r_min:g}, {b.r_max:g}] rad/s")
+    print(
+        f"  bounds: F in [{b.F_min:g}, {b.F_max:g}] N, u in [{b.u_min:g}, {b.u_max:g}] m/s, "
+        f"r in [{b.r_min:g}, {b.r_max:g}] rad/s"
+    )
     return 0
 
 
@@ -138,8 +145,10 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     out = _check_out_file(args.out, args.force)
     m, g = _build_graph_from_args(args)
     s = g.stopping
-    print(f"{m.name}: {g.n_nodes} nodes, {len(g.edges)} edges; stopped after {s['failures_in_a_row']} "
-          f"failures in a row (m* = {s['m_required']}), {s['samples']} samples, {s['wall_s']:.3f} s")
+    print(
+        f"{m.name}: {g.n_nodes} nodes, {len(g.edges)} edges; stopped after {s['failures_in_a_row']} "
+        f"failures in a row (m* = {s['m_required']}), {s['samples']} samples, {s['wall_s']:.3f} s"
+    )
     if out is not None:
         write_json_atomic(out, g.to_dict())
         print(f"wrote {out}")
@@ -153,8 +162,10 @@ def _cmd_route(args: argparse.Namespace) -> int:
     out = _check_out_file(args.out, args.force)
     m, g = _build_graph_from_args(args)
     pol = plan(g, args.start, args.goal, m)
-    print(f"{m.name}: {g.n_nodes} nodes; route of {len(pol.route)} nodes (goal square {pol.goal_side:.3g} m): "
-          f"{' -> '.join(str(i) for i in pol.route)}; cost {pol.cost_to_go[pol.route[0]]:.4g}")
+    print(
+        f"{m.name}: {g.n_nodes} nodes; route of {len(pol.route)} nodes (goal square {pol.goal_side:.3g} m): "
+        f"{' -> '.join(str(i) for i in pol.route)}; cost {pol.cost_to_go[pol.route[0]]:.4g}"
+    )
     if out is not None:
         write_json_atomic(out, pol.to_dict())
         print(f"wrote {out}")
@@ -224,17 +235,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     sc = _with_solver(_scenario_from_args(args), args.solver)
     noise = ActuatorNoise(args.snr, sc.saturation, snr_db=args.snr_db) if args.snr is not None else None
     out = args.out or Path("runs") / f"{sc.name}-seed{args.seed}"
-    prepare_out_dir(out, "summary.json", force=args.force, create=False)   # refuse before the slow part
-    mission = prepare(sc)                     # a bad start or goal fails here, before the NMPC is built
+    prepare_out_dir(out, "summary.json", force=args.force, create=False)  # refuse before the slow part
+    mission = prepare(sc)  # a bad start or goal fails here, before the NMPC is built
     out = prepare_out_dir(out, "summary.json", force=args.force)
-    print(f"{sc.name}: {mission.graph.n_nodes} nodes, route of {len(mission.policy.route)} nodes; "
-          f"NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}", flush=True)
+    print(
+        f"{sc.name}: {mission.graph.n_nodes} nodes, route of {len(mission.policy.route)} nodes; "
+        f"NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}",
+        flush=True,
+    )
     run = run_mission(mission, seed=args.seed, noise=noise)
     s = write_run(run, mission, out, rrd=not args.no_rrd)
     ms = s["mpc"]["solve_ms"]
-    print(f"{'reached the goal' if s['success'] else 'FAILED: ' + s['reason']} after {s['sim_time_s']:.1f} s "
-          f"({s['steps']} steps, {s['recoveries']} recoveries); NMPC solve median {ms['median']:.2f} ms, "
-          f"p90 {ms['p90']:.2f} ms, max {ms['max']:.2f} ms; violations {s['violations']}")
+    print(
+        f"{'reached the goal' if s['success'] else 'FAILED: ' + s['reason']} after {s['sim_time_s']:.1f} s "
+        f"({s['steps']} steps, {s['recoveries']} recoveries); NMPC solve median {ms['median']:.2f} ms, "
+        f"p90 {ms['p90']:.2f} ms, max {ms['max']:.2f} ms; violations {s['violations']}"
+    )
     print(f"wrote {out}/summary.json, trajectory.csv, graph.json, route.json{'' if args.no_rrd else ', run.rrd'}")
     return 0
 
@@ -245,16 +261,26 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler is not None:
         raise ConfigError("give either --workers or --scheduler, not both")
-    cfg = StudyConfig(_with_solver(get_scenario(args.scenario), args.solver), snr=args.snr, snr_db=args.snr_db,
-                      seed_base=args.seed)
+    cfg = StudyConfig(
+        _with_solver(get_scenario(args.scenario), args.solver), snr=args.snr, snr_db=args.snr_db, seed_base=args.seed
+    )
     if args.snr_db is False and not args.snr > 0:
         raise ConfigError(f"--snr must be positive, got {args.snr!r}")
-    s = run_many(cfg, args.runs, args.out, workers=args.workers, scheduler=args.scheduler,
-                 progress=not args.quiet, force=args.force)
+    s = run_many(
+        cfg,
+        args.runs,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+        force=args.force,
+    )
     lo, hi = s["wilson95"]
-    print(f"{s['scenario']}: {s['successes']}/{s['runs']} reached the goal ({100 * s['rate']:.1f} %, "
-          f"95 % Wilson interval {100 * lo:.1f}-{100 * hi:.1f} %); failures {s['reasons']}; "
-          f"{s['wall_s']:.0f} s on {s['workers']} worker(s)")
+    print(
+        f"{s['scenario']}: {s['successes']}/{s['runs']} reached the goal ({100 * s['rate']:.1f} %, "
+        f"95 % Wilson interval {100 * lo:.1f}-{100 * hi:.1f} %); failures {s['reasons']}; "
+        f"{s['wall_s']:.0f} s on {s['workers']} worker(s)"
+    )
     print(f"wrote {args.out}/results.csv and summary.json")
     return 0
 
@@ -271,8 +297,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
         raise ConfigError(f"expected a .rrd recording, got {args.file!r}")
     cmd = view_command(p, web=True if args.web else None, port=args.port)
     if "--serve-web" in cmd:
-        print(f"no display: serving the web viewer on http://127.0.0.1:{args.port} only (Ctrl-C stops it)",
-              flush=True)
+        print(f"no display: serving the web viewer on http://127.0.0.1:{args.port} only (Ctrl-C stops it)", flush=True)
     try:
         return subprocess.call(cmd)
     except KeyboardInterrupt:
@@ -339,7 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--start", type=_point(3), default=None, help="start pose X,Y,PSI in m, m, rad")
     sp.add_argument("--goal", type=_point(2), default=None, help="goal X,Y in m")
     sp.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the actuator noise (default 0)")
-    sp.add_argument("--snr", type=_pos_float, default=None, help="thrust noise SNR (linear power ratio); default: no noise")
+    sp.add_argument(
+        "--snr", type=_pos_float, default=None, help="thrust noise SNR (linear power ratio); default: no noise"
+    )
     sp.add_argument("--snr-db", action="store_true", help="read --snr in dB (MATLAB awgn convention)")
     sp.add_argument("--out", default=None, help="output folder (default runs/SCENARIO-seedN)")
     sp.add_argument("--force", action="store_true", help="overwrite results already in --out")
@@ -374,8 +401,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _POINT_OPTIONS = ("--start", "--goal")
-_SOLVER_HELP = ("NMPC solver: rti (default: one Gauss-Newton SQP step per sample, QP by HPIPM) or ipopt "
-                "(the full NLP to convergence, about 5-8 times slower); written into summary.json")
+_SOLVER_HELP = (
+    "NMPC solver: rti (default: one Gauss-Newton SQP step per sample, QP by HPIPM) or ipopt "
+    "(the full NLP to convergence, about 5-8 times slower); written into summary.json"
+)
 
 
 def _join_negative_points(argv: list[str]) -> list[str]:

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, asdict
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,8 +40,17 @@ import shapely
 from .errors import ConfigError, MapError
 from .maps import Map
 
-__all__ = ["GraphConfig", "NeighborhoodGraph", "build_graph", "config_for_map", "required_failures",
-           "overlap_pairs", "overlap_rect", "edge_cost", "rects_containing"]
+__all__ = [
+    "GraphConfig",
+    "NeighborhoodGraph",
+    "build_graph",
+    "config_for_map",
+    "required_failures",
+    "overlap_pairs",
+    "overlap_rect",
+    "edge_cost",
+    "rects_containing",
+]
 
 
 def required_failures(pc: float, alpha: float) -> int:
@@ -195,11 +204,20 @@ class NeighborhoodGraph:
         """The ``graph.json`` document of the design."""
         return {
             "map": self.map_name,
-            "nodes": [{"id": i, "xmin": float(a), "ymin": float(b), "xmax": float(c), "ymax": float(d)}
-                      for i, (a, b, c, d) in enumerate(self.rects)],
-            "edges": [{"u": int(u), "v": int(v), "cost": float(w), "overlap": [float(t) for t in o],
-                       "ref": [float(t) for t in p]}
-                      for (u, v), w, o, p in zip(self.edges, self.cost, self.overlap, self.ref)],
+            "nodes": [
+                {"id": i, "xmin": float(a), "ymin": float(b), "xmax": float(c), "ymax": float(d)}
+                for i, (a, b, c, d) in enumerate(self.rects)
+            ],
+            "edges": [
+                {
+                    "u": int(u),
+                    "v": int(v),
+                    "cost": float(w),
+                    "overlap": [float(t) for t in o],
+                    "ref": [float(t) for t in p],
+                }
+                for (u, v), w, o, p in zip(self.edges, self.cost, self.overlap, self.ref)
+            ],
             "params": self.params,
             "grid": self.grid,
             "stopping": self.stopping,
@@ -239,7 +257,9 @@ def config_for_map(m: Map, **overrides: Any) -> GraphConfig:
     fields: dict[str, Any] = {}
     defaults = m.meta.get("graph_defaults", {})
     if not isinstance(defaults, dict) or not set(defaults) <= set(_TUNABLE):
-        raise ConfigError(f"map {m.name!r}: graph_defaults must be an object with keys from {_TUNABLE}, got {defaults!r}")
+        raise ConfigError(
+            f"map {m.name!r}: graph_defaults must be an object with keys from {_TUNABLE}, got {defaults!r}"
+        )
     fields.update(defaults)
     for k, v in overrides.items():
         if k not in GraphConfig.__dataclass_fields__:
@@ -279,10 +299,11 @@ def overlap_pairs(rects: np.ndarray) -> np.ndarray:
         b = stop[a]
         if b <= a + 1:
             continue
-        cand = order[a + 1:b]
+        cand = order[a + 1 : b]
         i = order[a]
-        ok = (np.minimum(rects[i, 2], rects[cand, 2]) > np.maximum(rects[i, 0], rects[cand, 0])) & \
-             (np.minimum(rects[i, 3], rects[cand, 3]) > np.maximum(rects[i, 1], rects[cand, 1]))
+        ok = (np.minimum(rects[i, 2], rects[cand, 2]) > np.maximum(rects[i, 0], rects[cand, 0])) & (
+            np.minimum(rects[i, 3], rects[cand, 3]) > np.maximum(rects[i, 1], rects[cand, 1])
+        )
         if ok.any():
             js = cand[ok]
             out_i.append(np.full(len(js), i))
@@ -295,8 +316,7 @@ def overlap_pairs(rects: np.ndarray) -> np.ndarray:
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
-def _rasterise(m: Map, nx: int, ny: int, x0: float, y0: float, dx: float, dy: float,
-               clearance: float) -> np.ndarray:
+def _rasterise(m: Map, nx: int, ny: int, x0: float, y0: float, dx: float, dy: float, clearance: float) -> np.ndarray:
     """Blocked-cell grid (nx, ny): True where the closed cell leaves the workspace or meets an obstacle."""
     ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
     boxes = shapely.box(x0 + ii * dx, y0 + jj * dy, x0 + (ii + 1) * dx, y0 + (jj + 1) * dy)
@@ -344,7 +364,9 @@ def _grow_square(g: _Grid, i: int, j: int, h0: int, hmax: int) -> tuple[int, int
     return (i - h, j - h, i + h + 1, j + h + 1)
 
 
-def _expand(g: _Grid, c: tuple[int, int, int, int], first_axis: int, max_x: int, max_y: int) -> tuple[int, int, int, int]:
+def _expand(
+    g: _Grid, c: tuple[int, int, int, int], first_axis: int, max_x: int, max_y: int
+) -> tuple[int, int, int, int]:
     """Expand a rectangle side by side in one-cell steps along direction 1, then 2 (Fig. 2c)."""
     i0, j0, i1, j1 = c
     for axis in (first_axis, 1 - first_axis):
@@ -401,9 +423,11 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
     if grid.blocked.all():
         raise MapError(f"map {m.name!r}: no free cell at expansion step {delta:g} m (passages narrower than a cell?)")
     h0 = cfg.min_side_cells // 2
-    if not grid.any_free_square(h0):       # no node could ever be seeded: sampling would never stop
-        raise MapError(f"map {m.name!r}: no obstacle-free seed square of {cfg.min_side_cells} x "
-                       f"{cfg.min_side_cells} cells ({cfg.min_side_cells * dx:g} m) fits at expansion step {delta:g} m")
+    if not grid.any_free_square(h0):  # no node could ever be seeded: sampling would never stop
+        raise MapError(
+            f"map {m.name!r}: no obstacle-free seed square of {cfg.min_side_cells} x "
+            f"{cfg.min_side_cells} cells ({cfg.min_side_cells * dx:g} m) fits at expansion step {delta:g} m"
+        )
     hmax = max(h0, (min(max_x, max_y) - 1) // 2)
     covered = np.zeros((nx, ny), dtype=bool)
     m_req = required_failures(cfg.pc, cfg.alpha)
@@ -423,38 +447,53 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
         for k in range(batch):
             i, j = int(ci[k]), int(cj[k])
             if grid.blocked[i, j]:
-                redraws += 1                      # in an obstacle or outside: redrawn, not counted
+                redraws += 1  # in an obstacle or outside: redrawn, not counted
                 continue
             samples += 1
             if covered[i, j]:
-                fails += 1                        # inside an existing node: a failure
+                fails += 1  # inside an existing node: a failure
                 if fails >= m_req or samples >= cfg.max_samples:
                     break
                 continue
             sq = _grow_square(grid, i, j, h0, hmax)
-            if sq is None:                        # no admissible seed square here
+            if sq is None:  # no admissible seed square here
                 redraws += 1
                 samples -= 1
                 continue
-            fails = 0                             # a success resets the run of failures
+            fails = 0  # a success resets the run of failures
             c = _expand(grid, sq, int(axes[k]), max_x, max_y)
             cells.append(c)
-            covered[c[0]:c[2], c[1]:c[3]] = True
+            covered[c[0] : c[2], c[1] : c[3]] = True
             if samples >= cfg.max_samples:
                 break
     cell_arr = np.array(cells, dtype=np.int64).reshape(-1, 4)
-    rects = np.column_stack([xmin + cell_arr[:, 0] * dx, ymin + cell_arr[:, 1] * dy,
-                             xmin + cell_arr[:, 2] * dx, ymin + cell_arr[:, 3] * dy]).astype(float)
+    rects = np.column_stack(
+        [xmin + cell_arr[:, 0] * dx, ymin + cell_arr[:, 1] * dy, xmin + cell_arr[:, 2] * dx, ymin + cell_arr[:, 3] * dy]
+    ).astype(float)
     pairs = overlap_pairs(cell_arr)
     edges, cost, overlap, ref = _edge_data(rects, pairs, cfg.gamma)
     params = asdict(cfg)
     params.update({"seed": int(seed), "delta_resolved": delta, "max_side_resolved": max_side})
-    stopping = {"m_required": m_req, "samples": samples, "redraws": redraws,
-                "failures_in_a_row": fails, "stopped_by": stopped_by,
-                "wall_s": time.perf_counter() - t_start}
-    return NeighborhoodGraph(rects=rects, cells=cell_arr, edges=edges, cost=cost, overlap=overlap, ref=ref,
-                             grid={"x0": xmin, "y0": ymin, "dx": dx, "dy": dy, "nx": nx, "ny": ny},
-                             params=params, stopping=stopping, map_name=m.name)
+    stopping = {
+        "m_required": m_req,
+        "samples": samples,
+        "redraws": redraws,
+        "failures_in_a_row": fails,
+        "stopped_by": stopped_by,
+        "wall_s": time.perf_counter() - t_start,
+    }
+    return NeighborhoodGraph(
+        rects=rects,
+        cells=cell_arr,
+        edges=edges,
+        cost=cost,
+        overlap=overlap,
+        ref=ref,
+        grid={"x0": xmin, "y0": ymin, "dx": dx, "dy": dy, "nx": nx, "ny": ny},
+        params=params,
+        stopping=stopping,
+        map_name=m.name,
+    )
 
 
 def rects_containing(rects: np.ndarray, x: float, y: float) -> np.ndarray:
@@ -517,7 +556,11 @@ def edge_cost(rect_i: np.ndarray, rect_j: np.ndarray, gamma: float) -> tuple[np.
     ci = np.stack([(rect_i[..., 0] + rect_i[..., 2]) / 2, (rect_i[..., 1] + rect_i[..., 3]) / 2], axis=-1)
     cj = np.stack([(rect_j[..., 0] + rect_j[..., 2]) / 2, (rect_j[..., 1] + rect_j[..., 3]) / 2], axis=-1)
     with np.errstate(divide="ignore"):
-        cost = np.linalg.norm(ci - ref, axis=-1) + np.linalg.norm(cj - ref, axis=-1) + np.where(area > 0, gamma / np.where(area > 0, area, 1.0), np.inf)
+        cost = (
+            np.linalg.norm(ci - ref, axis=-1)
+            + np.linalg.norm(cj - ref, axis=-1)
+            + np.where(area > 0, gamma / np.where(area > 0, area, 1.0), np.inf)
+        )
     return cost, o, ref
 
 

@@ -121,11 +121,17 @@ class Map:
 
     def to_geojson(self) -> dict[str, Any]:
         """The map as a GeoJSON FeatureCollection (the format :func:`load_map` reads)."""
-        feats = [{"type": "Feature", "properties": {"role": "workspace"},
-                  "geometry": shapely.geometry.mapping(self.workspace)}]
+        feats = [
+            {
+                "type": "Feature",
+                "properties": {"role": "workspace"},
+                "geometry": shapely.geometry.mapping(self.workspace),
+            }
+        ]
         for poly in self.obstacles.geoms:
-            feats.append({"type": "Feature", "properties": {"role": "obstacle"},
-                          "geometry": shapely.geometry.mapping(poly)})
+            feats.append(
+                {"type": "Feature", "properties": {"role": "obstacle"}, "geometry": shapely.geometry.mapping(poly)}
+            )
         doc: dict[str, Any] = {"type": "FeatureCollection", "name": self.name}
         doc.update({k: v for k, v in self.meta.items() if k not in ("type", "features", "name")})
         doc["features"] = feats
@@ -208,9 +214,13 @@ def _check_rings(geom: dict, where: str) -> None:
             raise MapError(f"{where}: a polygon needs at least one ring")
         for ring in poly:
             if not isinstance(ring, list) or len(ring) < 4:
-                raise MapError(f"{where}: a ring needs at least 4 positions, got {len(ring) if isinstance(ring, list) else ring!r}")
+                raise MapError(
+                    f"{where}: a ring needs at least 4 positions, got {len(ring) if isinstance(ring, list) else ring!r}"
+                )
             if not all(isinstance(pt, list) and pt and not isinstance(pt[0], list) for pt in ring):
-                raise MapError(f"{where}: coordinates nested wrongly for a {geom['type']} (a ring must list [x, y] positions)")
+                raise MapError(
+                    f"{where}: coordinates nested wrongly for a {geom['type']} (a ring must list [x, y] positions)"
+                )
             if ring[0][:2] != ring[-1][:2]:
                 raise MapError(f"{where}: ring not closed (first {ring[0]!r} != last {ring[-1]!r})")
 
@@ -312,7 +322,7 @@ def map_from_geojson(doc: Any, name: str = "map", source: str = "<geojson>") -> 
     else:
         raise MapError(f"{src}: no workspace and no obstacles")
     # "collinear" points written with rounded decimals make a sliver of ~1e-15 m^2: zero area too
-    if not ws.area > 1e-12 * ws.length ** 2:
+    if not ws.area > 1e-12 * ws.length**2:
         raise MapError(f"{src}: workspace has zero area (bounds {tuple(ws.bounds)}, area {ws.area:.3g} m^2)")
     obst = _as_multi(obst.intersection(ws)) if not obst.is_empty else MultiPolygon()
     free = _polygonal(ws.difference(obst)) if not obst.is_empty else ws
@@ -320,5 +330,4 @@ def map_from_geojson(doc: Any, name: str = "map", source: str = "<geojson>") -> 
         raise MapError(f"{src}: obstacles leave no free water in the workspace")
     meta = {k: v for k, v in doc.items() if k not in ("type", "features", "name")}
     map_name = doc.get("name") if isinstance(doc.get("name"), str) and doc.get("name") else name
-    return Map(name=map_name, workspace=ws, obstacles=obst, free=free, meta=meta,
-               warnings=tuple(warnings), source=src)
+    return Map(name=map_name, workspace=ws, obstacles=obst, free=free, meta=meta, warnings=tuple(warnings), source=src)

@@ -26,11 +26,12 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable, Generator, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Generator, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -41,8 +42,19 @@ from .scenarios import Scenario
 __all__ = ["COLUMNS", "StudyConfig", "run_many", "summarize", "wilson_interval", "read_results", "run_one_seed"]
 
 #: Columns of ``results.csv`` (the design's contract first, then extra diagnostics).
-COLUMNS = ("seed", "success", "reason", "sim_time_s", "steps", "recoveries", "solve_ms_median",
-           "outside_steps", "mpc_failures", "slack_steps", "max_abs_applied_N")
+COLUMNS = (
+    "seed",
+    "success",
+    "reason",
+    "sim_time_s",
+    "steps",
+    "recoveries",
+    "solve_ms_median",
+    "outside_steps",
+    "mpc_failures",
+    "slack_steps",
+    "max_abs_applied_N",
+)
 
 #: Keep every k-th position of a run's path in ``trajectories/``.
 TRAJECTORY_STRIDE = 5
@@ -70,8 +82,13 @@ class StudyConfig:
 
     def identity(self) -> dict[str, Any]:
         """The settings that must match for a resume (JSON-able)."""
-        return {"scenario": self.scenario.name, "scenario_repr": repr(self.scenario), "snr": self.snr,
-                "snr_db": self.snr_db, "seed_base": self.seed_base}
+        return {
+            "scenario": self.scenario.name,
+            "scenario_repr": repr(self.scenario),
+            "snr": self.snr,
+            "snr_db": self.snr_db,
+            "seed_base": self.seed_base,
+        }
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -143,10 +160,15 @@ def run_one_seed(scenario: Scenario, seed: int, snr: float, snr_db: bool = False
     run = run_mission(mission, seed=seed, noise=noise, record_predictions=False)
     path = np.vstack([run.X[::TRAJECTORY_STRIDE, :2], run.X[-1:, :2]]).astype(np.float32)
     return {
-        "seed": int(seed), "success": int(run.success), "reason": run.reason,
-        "sim_time_s": round(run.sim_time, 6), "steps": run.steps, "recoveries": run.recoveries,
+        "seed": int(seed),
+        "success": int(run.success),
+        "reason": run.reason,
+        "sim_time_s": round(run.sim_time, 6),
+        "steps": run.steps,
+        "recoveries": run.recoveries,
         "solve_ms_median": round(float(np.median(run.solve_ms)) if run.steps else float("nan"), 4),
-        "outside_steps": run.outside_steps, "mpc_failures": int(np.sum(~run.mpc_ok)),
+        "outside_steps": run.outside_steps,
+        "mpc_failures": int(np.sum(~run.mpc_ok)),
         "slack_steps": int(np.sum(run.slack > 1e-6)),
         "max_abs_applied_N": round(float(np.max(np.abs(run.F_applied))) if run.steps else 0.0, 6),
         "path": path,
@@ -181,16 +203,25 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
     text = path.read_text(encoding="utf-8", errors="replace")
     lines = text.split("\n")
     if lines and lines[-1] != "":
-        lines = lines[:-1]                      # no newline at the end: torn write
+        lines = lines[:-1]  # no newline at the end: torn write
     rows: dict[int, dict[str, Any]] = {}
     for rec in csv.reader(lines[1:] if lines and lines[0].startswith("seed") else lines):
         if len(rec) != len(COLUMNS):
             continue
         try:
-            row = {"seed": int(rec[0]), "success": int(rec[1]), "reason": rec[2],
-                   "sim_time_s": float(rec[3]), "steps": int(rec[4]), "recoveries": int(rec[5]),
-                   "solve_ms_median": float(rec[6]), "outside_steps": int(rec[7]),
-                   "mpc_failures": int(rec[8]), "slack_steps": int(rec[9]), "max_abs_applied_N": float(rec[10])}
+            row = {
+                "seed": int(rec[0]),
+                "success": int(rec[1]),
+                "reason": rec[2],
+                "sim_time_s": float(rec[3]),
+                "steps": int(rec[4]),
+                "recoveries": int(rec[5]),
+                "solve_ms_median": float(rec[6]),
+                "outside_steps": int(rec[7]),
+                "mpc_failures": int(rec[8]),
+                "slack_steps": int(rec[9]),
+                "max_abs_applied_N": float(rec[10]),
+            }
         except ValueError:
             continue
         rows[row["seed"]] = row
@@ -198,7 +229,9 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
 
 
 def _rewrite(path: Path, rows: Iterable[dict[str, Any]]) -> None:
-    write_text_atomic(path, ",".join(COLUMNS) + "\n" + "".join(_format_row(r) for r in sorted(rows, key=lambda r: r["seed"])))
+    write_text_atomic(
+        path, ",".join(COLUMNS) + "\n" + "".join(_format_row(r) for r in sorted(rows, key=lambda r: r["seed"]))
+    )
 
 
 class _Appender:
@@ -239,8 +272,9 @@ class _Progress:
         eta = (self.total - self.done) / rate if rate > 0 else float("inf")
         w = 30
         fill = int(w * self.done / max(1, self.total))
-        sys.stderr.write(f"\r[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} runs, "
-                         f"{rate:.2f} runs/s, ETA {eta:5.0f} s ")
+        sys.stderr.write(
+            f"\r[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} runs, {rate:.2f} runs/s, ETA {eta:5.0f} s "
+        )
         if self.done == self.total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -267,8 +301,9 @@ def _stop_workers(pool: Any) -> None:
         proc.join(5)
 
 
-def _local_results(todo: list[int], cfg: StudyConfig, workers: int,
-                   on_restart: Callable[[str], None]) -> Generator[dict[str, Any], None, None]:
+def _local_results(
+    todo: list[int], cfg: StudyConfig, workers: int, on_restart: Callable[[str], None]
+) -> Generator[dict[str, Any], None, None]:
     """Yield result rows from a local process pool; a pool broken by a dead worker is restarted.
 
     When the caller stops early (an interrupt, an error, the generator closed), the queued runs
@@ -302,8 +337,9 @@ def _local_results(todo: list[int], cfg: StudyConfig, workers: int,
             pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _dask_results(todo: list[int], cfg: StudyConfig, address: str,
-                  info: dict[str, Any] | None = None) -> Generator[dict[str, Any], None, None]:
+def _dask_results(
+    todo: list[int], cfg: StudyConfig, address: str, info: dict[str, Any] | None = None
+) -> Generator[dict[str, Any], None, None]:
     """Yield result rows computed on an existing Dask cluster (lost workers' tasks are retried).
 
     The task keys carry a digest of the study's settings, so two studies sharing a cluster
@@ -320,16 +356,34 @@ def _dask_results(todo: list[int], cfg: StudyConfig, address: str,
         if info is not None:
             info["workers"] = max(1, sum(client.nthreads().values()))
         digest = hashlib.sha1(json.dumps(cfg.identity(), sort_keys=True).encode()).hexdigest()[:12]
-        futs = [client.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db, key=f"mpcgraph-{cfg.scenario.name}-{digest}-{s}",
-                              pure=False, retries=3) for s in todo]
+        futs = [
+            client.submit(
+                run_one_seed,
+                cfg.scenario,
+                s,
+                cfg.snr,
+                cfg.snr_db,
+                key=f"mpcgraph-{cfg.scenario.name}-{digest}-{s}",
+                pure=False,
+                retries=3,
+            )
+            for s in todo
+        ]
         for fut in as_completed(futs):
             yield fut.result()
     finally:
         client.close()
 
 
-def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None = None,
-             scheduler: str | None = None, progress: bool = True, force: bool = False) -> dict[str, Any]:
+def run_many(
+    cfg: StudyConfig,
+    runs: int,
+    out: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    force: bool = False,
+) -> dict[str, Any]:
     """Run (or resume) a Monte Carlo study and write ``results.csv`` and ``summary.json``.
 
     Parameters
@@ -386,10 +440,12 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
     previous = read_results(results_file)
     beyond = [r["seed"] for r in previous if r["seed"] not in set(seeds)]
     if beyond and not force:
-        raise ConfigError(f"--out {str(out)!r} holds {len(beyond)} finished runs outside seeds "
-                          f"{seeds[0]}..{seeds[-1]} (--runs {runs} is smaller than the study?); use --force to drop them")
+        raise ConfigError(
+            f"--out {str(out)!r} holds {len(beyond)} finished runs outside seeds "
+            f"{seeds[0]}..{seeds[-1]} (--runs {runs} is smaller than the study?); use --force to drop them"
+        )
     done_rows = {r["seed"]: r for r in previous if r["seed"] in set(seeds)}
-    _rewrite(results_file, done_rows.values())             # drop torn lines before appending
+    _rewrite(results_file, done_rows.values())  # drop torn lines before appending
     todo = [s for s in seeds if s not in done_rows]
     n_workers = 1 if scheduler else (workers or os.cpu_count() or 1)
     bar = _Progress(len(seeds), len(done_rows), progress)
@@ -406,7 +462,9 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
     source = None
     try:
         if todo:
-            source = _dask_results(todo, cfg, scheduler, info) if scheduler else _local_results(todo, cfg, n_workers, note)
+            source = (
+                _dask_results(todo, cfg, scheduler, info) if scheduler else _local_results(todo, cfg, n_workers, note)
+            )
             for row in source:
                 if row["seed"] in done_rows:
                     continue
@@ -416,7 +474,7 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
                 bar.update(bool(row["success"]))
     finally:
         if source is not None:
-            source.close()                  # stop the workers now, even when the error came from here
+            source.close()  # stop the workers now, even when the error came from here
         app.close()
     wall = time.perf_counter() - t0
     n_workers = info.get("workers", n_workers)
@@ -432,16 +490,18 @@ def run_many(cfg: StudyConfig, runs: int, out: str | Path, workers: int | None =
             prev = {}
     if not todo and prev.get("workers"):
         n_workers, scheduler = prev["workers"], prev.get("scheduler", scheduler)
-    summary = summarize(rows, cfg, wall_s=wall + float(prev.get("wall_s", 0.0) or 0.0), workers=n_workers,
-                        scheduler=scheduler)
+    summary = summarize(
+        rows, cfg, wall_s=wall + float(prev.get("wall_s", 0.0) or 0.0), workers=n_workers, scheduler=scheduler
+    )
     summary["wall_s_last_invocation"] = wall
     summary["notes"] = list(prev.get("notes", [])) + notes
     write_json_atomic(out / "summary.json", summary)
     return summary
 
 
-def summarize(rows: list[dict[str, Any]], cfg: StudyConfig, wall_s: float, workers: int,
-              scheduler: str | None) -> dict[str, Any]:
+def summarize(
+    rows: list[dict[str, Any]], cfg: StudyConfig, wall_s: float, workers: int, scheduler: str | None
+) -> dict[str, Any]:
     """The ``summary.json`` document of a study.
 
     Parameters
@@ -465,12 +525,22 @@ def summarize(rows: list[dict[str, Any]], cfg: StudyConfig, wall_s: float, worke
     for r in rows:
         reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
     return {
-        "scenario": cfg.scenario.name, "snr": cfg.snr, "snr_db": cfg.snr_db, "saturation_N": cfg.scenario.saturation,
-        "seed_base": cfg.seed_base, "runs": n, "successes": k, "rate": k / n, "wilson95": [lo, hi],
-        "reasons": reasons, "recoveries_total": int(sum(r["recoveries"] for r in rows)),
+        "scenario": cfg.scenario.name,
+        "snr": cfg.snr,
+        "snr_db": cfg.snr_db,
+        "saturation_N": cfg.scenario.saturation,
+        "seed_base": cfg.seed_base,
+        "runs": n,
+        "successes": k,
+        "rate": k / n,
+        "wilson95": [lo, hi],
+        "reasons": reasons,
+        "recoveries_total": int(sum(r["recoveries"] for r in rows)),
         "runs_with_recovery": int(sum(r["recoveries"] > 0 for r in rows)),
         "runs_with_slack": int(sum(r["slack_steps"] > 0 for r in rows)),
         "solve_ms_median": float(np.median([r["solve_ms_median"] for r in rows])),
-        "wall_s": wall_s, "workers": workers, "scheduler": scheduler,
+        "wall_s": wall_s,
+        "workers": workers,
+        "scheduler": scheduler,
         "mpc": {"solver": cfg.scenario.mpc.solver, "horizon": cfg.scenario.mpc.horizon, "dt": cfg.scenario.mpc.dt},
     }

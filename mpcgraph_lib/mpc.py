@@ -144,10 +144,16 @@ class MPCConfig:
             raise ConfigError(f"R must be {vessel.n_thrusters} positive weights, got {self.R!r}")
         if self.terminal not in ("lqr", "scaled-q"):
             raise ConfigError(f"terminal must be 'lqr' or 'scaled-q', got {self.terminal!r}")
-        if not (isinstance(self.rti_iterations, int) and isinstance(self.rti_switch_iterations, int)
-                and self.rti_iterations >= 1 and self.rti_switch_iterations >= 1):
-            raise ConfigError(f"rti_iterations and rti_switch_iterations must be positive integers, "
-                              f"got {self.rti_iterations!r}, {self.rti_switch_iterations!r}")
+        if not (
+            isinstance(self.rti_iterations, int)
+            and isinstance(self.rti_switch_iterations, int)
+            and self.rti_iterations >= 1
+            and self.rti_switch_iterations >= 1
+        ):
+            raise ConfigError(
+                f"rti_iterations and rti_switch_iterations must be positive integers, "
+                f"got {self.rti_iterations!r}, {self.rti_switch_iterations!r}"
+            )
         if self.solver not in SOLVERS:
             raise ConfigError(f"unknown solver {self.solver!r} (choose from {', '.join(SOLVERS)})")
 
@@ -249,8 +255,9 @@ def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
         tmp_so = cache / f".{f.name()}_{key}_{tag}.so"
         c_file.write_text(src)
         try:
-            subprocess.run([cc, "-fPIC", "-shared", *flags, str(c_file), "-o", str(tmp_so), "-lm"],
-                           check=True, capture_output=True)
+            subprocess.run(
+                [cc, "-fPIC", "-shared", *flags, str(c_file), "-o", str(tmp_so), "-lm"], check=True, capture_output=True
+            )
             os.replace(tmp_so, so)
         except (OSError, subprocess.CalledProcessError):
             return f
@@ -262,8 +269,7 @@ def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
 
 #: HPIPM settings: its default tolerances (1e-8) are never met on this QP, so it would always
 #: run to its iteration limit; 1e-6 residuals give about 11 interior-point iterations.
-_HPIPM = {"mode": "speed", "iter_max": 60, "res_g_max": 1e-6, "res_b_max": 1e-6, "res_d_max": 1e-6,
-          "res_m_max": 1e-6}
+_HPIPM = {"mode": "speed", "iter_max": 60, "res_g_max": 1e-6, "res_b_max": 1e-6, "res_d_max": 1e-6, "res_m_max": 1e-6}
 
 
 #: Acceptance of a fused RTI step's QP solution: largest violation of the linearised constraints
@@ -293,8 +299,9 @@ class NodeMPC:
         and no terminal set.
     """
 
-    def __init__(self, vessel: Vessel, config: MPCConfig | None = None,
-                 terminal: TerminalIngredients | None = None) -> None:
+    def __init__(
+        self, vessel: Vessel, config: MPCConfig | None = None, terminal: TerminalIngredients | None = None
+    ) -> None:
         import casadi as ca
 
         cfg = config or MPCConfig()
@@ -314,7 +321,7 @@ class NodeMPC:
         f = lambda xx, FF: state_derivative(vessel, xx, FF, CASADI)  # noqa: E731
         step = ca.Function("step", [xs, Fs], [rk4_step(f, xs, Fs, cfg.dt, cfg.rk4_substeps)])
         self._step = step
-        self._rollout = step.mapaccum("rollout", N)     # (x0, F_0..F_{N-1}) -> x_1..x_N
+        self._rollout = step.mapaccum("rollout", N)  # (x0, F_0..F_{N-1}) -> x_1..x_N
         p = ca.SX.sym("p", nx + 4 + 3 + 1)
         x0, rect, tgt, use_T = p[0:6], p[6:10], p[10:13], p[13]
         c, s = ca.cos(tgt[2]), ca.sin(tgt[2])
@@ -346,7 +353,7 @@ class NodeMPC:
             w_lab += [(k, j) for j in range(nx + nu_k)]
             ek = err(X[k])
             J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
-            J += cfg.soft_l1 * (sp + sv) + cfg.soft_l2 * (sp ** 2 + sv ** 2)
+            J += cfg.soft_l1 * (sp + sv) + cfg.soft_l2 * (sp**2 + sv**2)
             xn = step(X[k], Fk)
             g_parts.append(X[k + 1] - xn)
             lbg += [0.0] * nx
@@ -360,10 +367,16 @@ class NodeMPC:
             # two slacks per stage: sp (m) shared by the four rectangle sides, sv shared by the
             # surge (m/s) and yaw-rate (rad/s) bounds -- an exact L1 penalty on the stage's largest
             # violation of each kind, with nF + 2 QP inputs per stage instead of nF + 4
-            con += [xn[0] + sp - rect[0] - mp, rect[2] - mp - xn[0] + sp,
-                    xn[1] + sp - rect[1] - mp, rect[3] - mp - xn[1] + sp,
-                    xn[3] + sv - b.u_min - mu, b.u_max - mu - xn[3] + sv,
-                    xn[5] + sv - b.r_min - mr, b.r_max - mr - xn[5] + sv]
+            con += [
+                xn[0] + sp - rect[0] - mp,
+                rect[2] - mp - xn[0] + sp,
+                xn[1] + sp - rect[1] - mp,
+                rect[3] - mp - xn[1] + sp,
+                xn[3] + sv - b.u_min - mu,
+                b.u_max - mu - xn[3] + sv,
+                xn[5] + sv - b.r_min - mr,
+                b.r_max - mr - xn[5] + sv,
+            ]
             lbg += [0.0] * 8
             ubg += [ca.inf] * 8
             if use_set and k == N - 1:
@@ -373,7 +386,7 @@ class NodeMPC:
                 con.append(use_T * (ca.mtimes([eN.T, Pm, eN]) - alpha) - sT)
                 lbg.append(-ca.inf)
                 ubg.append(0.0)
-                J += cfg.soft_l1 * sT + cfg.soft_l2 * sT ** 2
+                J += cfg.soft_l1 * sT + cfg.soft_l2 * sT**2
             g_parts += con
             n_con = nx + (nx if k == 0 else 0) + 8 + (1 if (use_set and k == N - 1) else 0)
             g_lab += [(k, j + (0 if k == 0 else (nx if j >= nx else 0))) for j in range(n_con)]
@@ -392,7 +405,9 @@ class NodeMPC:
         self._g_shift = _shift_map(g_lab)
         # where the pieces of each stage live in w
         self._x_idx = np.array([[i for i, (k, j) in enumerate(w_lab) if k == kk and j < nx] for kk in range(N + 1)])
-        self._F_idx = np.array([[i for i, (k, j) in enumerate(w_lab) if k == kk and nx <= j < nx + nF] for kk in range(N)])
+        self._F_idx = np.array(
+            [[i for i, (k, j) in enumerate(w_lab) if k == kk and nx <= j < nx + nF] for kk in range(N)]
+        )
         self._s_idx = np.array([i for i, (k, j) in enumerate(w_lab) if k < N and j >= nx + nF])
         nlp = {"x": w, "p": p, "f": J, "g": g}
         self.solver_name = cfg.solver
@@ -415,17 +430,21 @@ class NodeMPC:
         # real-time iteration: one SQP step per sample, the QP solved by HPIPM
         w, p, J, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
         lam = ca.SX.sym("lam", g.numel())
-        L = J                                   # Gauss-Newton: the cost is exactly quadratic in w
+        L = J  # Gauss-Newton: the cost is exactly quadratic in w
         name = f"rti_{self.config.solver.replace('-', '_')}_{self.vessel.name.replace('-', '_')}"
         lin = ca.Function(name, [w, p, lam], [ca.hessian(L, w)[0], ca.gradient(J, w), g, ca.jacobian(g, w)])
         self._lin = compile_cached(lin)
         qp_structure = {"h": lin.sparsity_out(0), "a": lin.sparsity_out(3)}
-        self._qp = ca.conic("node_qp", "hpipm", qp_structure,
-                            {"error_on_fail": False, "print_time": False, "hpipm": dict(_HPIPM)})
+        self._qp = ca.conic(
+            "node_qp", "hpipm", qp_structure, {"error_on_fail": False, "print_time": False, "hpipm": dict(_HPIPM)}
+        )
         # the fallback QP solver when the fast one stops at its iteration limit
-        self._qp_robust = ca.conic("node_qp_robust", "hpipm", qp_structure,
-                                   {"error_on_fail": False, "print_time": False,
-                                    "hpipm": dict(_HPIPM, mode="robust", iter_max=300)})
+        self._qp_robust = ca.conic(
+            "node_qp_robust",
+            "hpipm",
+            qp_structure,
+            {"error_on_fail": False, "print_time": False, "hpipm": dict(_HPIPM, mode="robust", iter_max=300)},
+        )
         self._rti = self._fused_step()
 
     def _fused_step(self) -> Any:
@@ -447,8 +466,9 @@ class NodeMPC:
         sol = self._qp(h=H, g=grad, a=A, lbx=lbx, ubx=ubx, lba=lba, uba=uba)
         dw, lam_a, lam_x = sol["x"], sol["lam_a"], sol["lam_x"]
         Adw = ca.mtimes(A, dw)
-        r_primal = ca.mmax(ca.vertcat(ca.fmax(lba - Adw, 0), ca.fmax(Adw - uba, 0),
-                                      ca.fmax(lbx - dw, 0), ca.fmax(dw - ubx, 0)))
+        r_primal = ca.mmax(
+            ca.vertcat(ca.fmax(lba - Adw, 0), ca.fmax(Adw - uba, 0), ca.fmax(lbx - dw, 0), ca.fmax(dw - ubx, 0))
+        )
         r_dual = ca.norm_inf(ca.mtimes(H, dw) + grad + ca.mtimes(A.T, lam_a) + lam_x)
         return ca.Function("rti_step", [W, Pp, Lam], [W + dw, lam_a, r_primal, r_dual])
 
@@ -457,25 +477,39 @@ class NodeMPC:
         import casadi as ca
 
         if self._ipopt is None:
-            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                    "ipopt.max_iter": 200, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
-                    "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3,
-                    "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
-                    "error_on_fail": False}
+            opts = {
+                "ipopt.print_level": 0,
+                "print_time": False,
+                "ipopt.sb": "yes",
+                "ipopt.max_iter": 200,
+                "ipopt.tol": 1e-6,
+                "ipopt.acceptable_tol": 1e-4,
+                "ipopt.warm_start_init_point": "yes",
+                "ipopt.mu_init": 1e-3,
+                "ipopt.warm_start_bound_push": 1e-6,
+                "ipopt.warm_start_mult_bound_push": 1e-6,
+                "error_on_fail": False,
+            }
             self._ipopt = ca.nlpsol("node_mpc", "ipopt", self._nlp, opts)
         return self._ipopt
 
-    def _solve_ipopt(self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None,
-                     lam_g: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, str, int]:
+    def _solve_ipopt(
+        self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, str, int]:
         solver = self._ipopt_solver()
         args = dict(x0=w0, p=p, lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
         if lam_x is not None and lam_g is not None:
             args.update(lam_x0=lam_x, lam_g0=lam_g)
         sol = solver(**args)
         stats = solver.stats()
-        return (np.array(sol["x"]).ravel(), np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel(),
-                bool(stats.get("success", False)), f"ipopt {stats.get('return_status', '')}",
-                int(stats.get("iter_count", 0)))
+        return (
+            np.array(sol["x"]).ravel(),
+            np.array(sol["lam_x"]).ravel(),
+            np.array(sol["lam_g"]).ravel(),
+            bool(stats.get("success", False)),
+            f"ipopt {stats.get('return_status', '')}",
+            int(stats.get("iter_count", 0)),
+        )
 
     # -- helpers ---------------------------------------------------------------------------
     def _unpack(self, wv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -500,7 +534,7 @@ class NodeMPC:
         out = w[self._w_shift]
         predicted = out[self._x_idx[0]]
         out[self._x_idx[0]] = x0
-        if np.max(np.abs(predicted - x0)) > 1e-2:     # m, rad, m/s, rad/s: well above model mismatch
+        if np.max(np.abs(predicted - x0)) > 1e-2:  # m, rad, m/s, rad/s: well above model mismatch
             X = np.array(self._rollout(x0, out[self._F_idx].T)).T
             if np.all(np.isfinite(X)):
                 out[self._x_idx[1:]] = X
@@ -512,8 +546,9 @@ class NodeMPC:
         self._last_p = None
 
     # -- the step ----------------------------------------------------------------------------
-    def solve(self, x: np.ndarray, rect: np.ndarray, ref: np.ndarray, heading: float,
-              goal_node: bool = False) -> MPCResult:
+    def solve(
+        self, x: np.ndarray, rect: np.ndarray, ref: np.ndarray, heading: float, goal_node: bool = False
+    ) -> MPCResult:
         """Solve the NMPC at state ``x`` for the node ``rect`` and its target frame.
 
         Parameters
@@ -535,8 +570,9 @@ class NodeMPC:
         """
         x = np.asarray(x, dtype=float)
         psi_t = float(heading + 2 * np.pi * np.round((x[2] - heading) / (2 * np.pi)))  # nearest copy
-        p = np.concatenate([x, np.asarray(rect, dtype=float), np.asarray(ref, dtype=float), [psi_t],
-                            [1.0 if goal_node else 0.0]])
+        p = np.concatenate(
+            [x, np.asarray(rect, dtype=float), np.asarray(ref, dtype=float), [psi_t], [1.0 if goal_node else 0.0]]
+        )
         if self._warm is None:
             w0, lam_x, lam_g = self._initial_guess(x), None, None
         else:
@@ -561,8 +597,9 @@ class NodeMPC:
                     self.robust_qp_calls += 1
                     H, gf, g0, A = self._lin(wv, p, lam)
                     g0 = np.array(g0).ravel()
-                    sol = self._qp_robust(h=H, g=gf, a=A, lbx=self._lbw - wv, ubx=self._ubw - wv,
-                                          lba=self._lbg - g0, uba=self._ubg - g0)
+                    sol = self._qp_robust(
+                        h=H, g=gf, a=A, lbx=self._lbw - wv, ubx=self._ubw - wv, lba=self._lbg - g0, uba=self._ubg - g0
+                    )
                     st = self._qp_robust.stats()
                     if not st.get("success", False):
                         success, status = False, f"hpipm status {st.get('return_status', '')}"
@@ -577,7 +614,7 @@ class NodeMPC:
                     self.rescues += 1
                     wv, lx, lg, success, status, iters = self._solve_ipopt(w0, p, None, None)
                     lx = None
-        except RuntimeError as exc:           # e.g. NaN in the problem data
+        except RuntimeError as exc:  # e.g. NaN in the problem data
             wv, lx, lg, success, status, iters = w0, None, None, False, f"exception: {exc}".splitlines()[0], 0
         solve_s = time.perf_counter() - t0
         if not np.all(np.isfinite(wv)):
@@ -587,8 +624,9 @@ class NodeMPC:
             self._warm = _Warm(wv, lx, lg)
         X, U, S = self._unpack(wv if np.all(np.isfinite(wv)) else w0)
         slack = float(np.max(S)) if S.size else 0.0
-        return MPCResult(F=U[0].copy(), X=X, U=U, success=success, status=status, solve_s=solve_s,
-                         slack_max=slack, iterations=iters)
+        return MPCResult(
+            F=U[0].copy(), X=X, U=U, success=success, status=status, solve_s=solve_s, slack_max=slack, iterations=iters
+        )
 
     def fallback(self, x: np.ndarray) -> np.ndarray:
         """Input to apply after a failed solve: the next input of the last good plan.

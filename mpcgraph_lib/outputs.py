@@ -15,8 +15,7 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["write_text_atomic", "write_json_atomic", "prepare_out_dir", "to_jsonable", "trajectory_csv",
-           "write_run"]
+__all__ = ["write_text_atomic", "write_json_atomic", "prepare_out_dir", "to_jsonable", "trajectory_csv", "write_run"]
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -105,8 +104,9 @@ def write_json_atomic(path: str | Path, doc: Any) -> Path:
     return write_text_atomic(path, json.dumps(to_jsonable(doc), indent=1, allow_nan=False) + "\n")
 
 
-def prepare_out_dir(out: str | Path, marker: str, force: bool = False, resume: bool = False,
-                    create: bool = True) -> Path:
+def prepare_out_dir(
+    out: str | Path, marker: str, force: bool = False, resume: bool = False, create: bool = True
+) -> Path:
     """Check and create an output folder.
 
     Parameters

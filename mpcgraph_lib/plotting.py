@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import math
 import textwrap
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -111,8 +112,15 @@ def _setup_map_axes(ax: Axes, m: Map, margin: float = 0.02) -> None:
     ax.set_ylabel("y [m]")
 
 
-def draw_map(ax: Axes, m: Map, *, obstacle_color: str = OBSTACLE_GREY, water_color: str | None = None,
-             outline_color: str = "k", zorder: float = 1.0) -> Axes:
+def draw_map(
+    ax: Axes,
+    m: Map,
+    *,
+    obstacle_color: str = OBSTACLE_GREY,
+    water_color: str | None = None,
+    outline_color: str = "k",
+    zorder: float = 1.0,
+) -> Axes:
     """Draw a map: obstacles filled, workspace outline, equal aspect, axes in m.
 
     Parameters
@@ -136,13 +144,20 @@ def draw_map(ax: Axes, m: Map, *, obstacle_color: str = OBSTACLE_GREY, water_col
         ``ax``, with limits set to the workspace (2 % margin) and labels ``x [m]``, ``y [m]``.
     """
     if water_color is not None:
-        ax.add_patch(PathPatch(_polygon_path(m.workspace), facecolor=water_color, edgecolor="none",
-                               zorder=zorder - 0.1))
+        ax.add_patch(
+            PathPatch(_polygon_path(m.workspace), facecolor=water_color, edgecolor="none", zorder=zorder - 0.1)
+        )
     if not m.obstacles.is_empty:
-        ax.add_patch(PathPatch(_polygon_path(m.obstacles), facecolor=obstacle_color,
-                               edgecolor="0.35", linewidth=0.4, zorder=zorder))
-    ax.add_patch(PathPatch(_polygon_path(m.workspace), facecolor="none", edgecolor=outline_color,
-                           linewidth=1.0, zorder=zorder + 4.0))
+        ax.add_patch(
+            PathPatch(
+                _polygon_path(m.obstacles), facecolor=obstacle_color, edgecolor="0.35", linewidth=0.4, zorder=zorder
+            )
+        )
+    ax.add_patch(
+        PathPatch(
+            _polygon_path(m.workspace), facecolor="none", edgecolor=outline_color, linewidth=1.0, zorder=zorder + 4.0
+        )
+    )
     _setup_map_axes(ax, m)
     return ax
 
@@ -232,8 +247,14 @@ class NodeGenerationSteps:
     delta: tuple[float, float]
 
 
-def node_generation_steps(m: Map, config: GraphConfig | None = None, seed: int = 0, pick: str = "visible",
-                          min_growth_cells: int = 2, max_draws: int = 20000) -> NodeGenerationSteps:
+def node_generation_steps(
+    m: Map,
+    config: GraphConfig | None = None,
+    seed: int = 0,
+    pick: str = "visible",
+    min_growth_cells: int = 2,
+    max_draws: int = 20000,
+) -> NodeGenerationSteps:
     """Seed square and expanded rectangle for one sample, with the library's own algorithm.
 
     The samples are drawn exactly as :func:`mpcgraph_lib.graph.build_graph` draws them for
@@ -305,8 +326,14 @@ def node_generation_steps(m: Map, config: GraphConfig | None = None, seed: int =
                 continue
             c = G._expand(grid, sq, int(axes[k]), max_x, max_y)
             steps = NodeGenerationSteps(
-                q_rand=np.array([xmin + u[k, 0] * W, ymin + u[k, 1] * H]), cell=(i, j),
-                square=to_m(sq), rect=to_m(c), first_axis=int(axes[k]), sample_index=idx, delta=(dx, dy))
+                q_rand=np.array([xmin + u[k, 0] * W, ymin + u[k, 1] * H]),
+                cell=(i, j),
+                square=to_m(sq),
+                rect=to_m(c),
+                first_axis=int(axes[k]),
+                sample_index=idx,
+                delta=(dx, dy),
+            )
             if pick == "first":
                 return steps
             growth = min((c[2] - c[0]) - (sq[2] - sq[0]), (c[3] - c[1]) - (sq[3] - sq[1]))
@@ -323,14 +350,28 @@ def node_generation_steps(m: Map, config: GraphConfig | None = None, seed: int =
 
 def _label_arrow(ax: Axes, p0: np.ndarray, p1: np.ndarray, label: str, color: str) -> None:
     """Arrow from p0 to p1 (m) with a circled label beside its middle."""
-    ax.annotate("", xy=p1, xytext=p0, zorder=6,
-                arrowprops={"arrowstyle": "-|>", "color": color, "lw": 2.0, "mutation_scale": 14,
-                            "shrinkA": 0, "shrinkB": 0})
+    ax.annotate(
+        "",
+        xy=p1,
+        xytext=p0,
+        zorder=6,
+        arrowprops={"arrowstyle": "-|>", "color": color, "lw": 2.0, "mutation_scale": 14, "shrinkA": 0, "shrinkB": 0},
+    )
     mid = 0.5 * (p0 + p1)
     along_x = abs(p1[0] - p0[0]) >= abs(p1[1] - p0[1])
-    ax.annotate(label, xy=mid, xytext=(0, 11) if along_x else (11, 0), textcoords="offset points",
-                color=color, fontsize=10, fontweight="bold", ha="center", va="center", zorder=7,
-                bbox={"boxstyle": "circle,pad=0.18", "facecolor": "white", "edgecolor": color, "lw": 1.0})
+    ax.annotate(
+        label,
+        xy=mid,
+        xytext=(0, 11) if along_x else (11, 0),
+        textcoords="offset points",
+        color=color,
+        fontsize=10,
+        fontweight="bold",
+        ha="center",
+        va="center",
+        zorder=7,
+        bbox={"boxstyle": "circle,pad=0.18", "facecolor": "white", "edgecolor": color, "lw": 1.0},
+    )
 
 
 def _zoom(ax: Axes, m: Map, rect: np.ndarray, factor: float = 2.2) -> tuple[float, float, float, float]:
@@ -346,8 +387,14 @@ def _zoom(ax: Axes, m: Map, rect: np.ndarray, factor: float = 2.2) -> tuple[floa
     return win
 
 
-def fig02_node_generation(m: Map, graph_config: GraphConfig | None = None, seed: int = 0, *,
-                          steps: NodeGenerationSteps | None = None, zoom: bool = True) -> Figure:
+def fig02_node_generation(
+    m: Map,
+    graph_config: GraphConfig | None = None,
+    seed: int = 0,
+    *,
+    steps: NodeGenerationSteps | None = None,
+    zoom: bool = True,
+) -> Figure:
     """Fig. 2: (a) the arena, (b) a square seed node around q_rand, (c) its expansion along 1 and 2.
 
     Parameters
@@ -376,8 +423,7 @@ def fig02_node_generation(m: Map, graph_config: GraphConfig | None = None, seed:
     # (b) the square seed node
     ax = axs[1]
     draw_rects(ax, st.square, facecolor="#9ecae1", edgecolor=NODE_EDGE, linewidth=1.4, alpha=0.8, zorder=3)
-    ax.plot(*st.q_rand, marker="x", color=ARROW_RED, ms=8, mew=2, zorder=5, linestyle="none",
-            label=r"$q_{rand}$")
+    ax.plot(*st.q_rand, marker="x", color=ARROW_RED, ms=8, mew=2, zorder=5, linestyle="none", label=r"$q_{rand}$")
     side = st.square[2] - st.square[0]
     ax.set_title(f"(b) square node around $q_{{rand}}$ (side {side:.2f} m)")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
@@ -391,7 +437,7 @@ def fig02_node_generation(m: Map, graph_config: GraphConfig | None = None, seed:
     tol = 1e-9
     for number, axis in (("1", st.first_axis), ("2", 1 - st.first_axis)):
         color = ARROW_RED if number == "1" else "#6a3d9a"
-        if axis == 0:   # x: left and right sides, arrows along the square's mid-height
+        if axis == 0:  # x: left and right sides, arrows along the square's mid-height
             for s_side, r_side in ((sq[0], rc[0]), (sq[2], rc[2])):
                 if abs(r_side - s_side) > tol:
                     _label_arrow(ax, np.array([s_side, scy]), np.array([r_side, scy]), number, color)
@@ -401,15 +447,24 @@ def fig02_node_generation(m: Map, graph_config: GraphConfig | None = None, seed:
                     _label_arrow(ax, np.array([scx, s_side]), np.array([scx, r_side]), number, color)
     w, h = rc[2] - rc[0], rc[3] - rc[1]
     names = {0: "x", 1: "y"}
-    ax.set_title(f"(c) expanded: 1 = {names[st.first_axis]}, 2 = {names[1 - st.first_axis]} "
-                 f"({w:.2f} m x {h:.2f} m)")
+    ax.set_title(f"(c) expanded: 1 = {names[st.first_axis]}, 2 = {names[1 - st.first_axis]} ({w:.2f} m x {h:.2f} m)")
     ax.plot([], [], color="k", linestyle="--", label="square node (b)")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
     if zoom:
         win = _zoom(axs[1], m, st.rect)
         _zoom(axs[2], m, st.rect)
-        axs[0].add_patch(Rectangle((win[0], win[1]), win[2] - win[0], win[3] - win[1], fill=False,
-                                   edgecolor=ARROW_RED, linestyle=":", linewidth=1.2, zorder=5))
+        axs[0].add_patch(
+            Rectangle(
+                (win[0], win[1]),
+                win[2] - win[0],
+                win[3] - win[1],
+                fill=False,
+                edgecolor=ARROW_RED,
+                linestyle=":",
+                linewidth=1.2,
+                zorder=5,
+            )
+        )
         axs[0].plot(*st.q_rand, marker="x", color=ARROW_RED, ms=6, mew=1.5, linestyle="none", zorder=5)
     return fig
 
@@ -465,22 +520,70 @@ def fig03_edge_cost(rect_i: Any, rect_j: Any, gamma: float = 1.0, *, ax: Axes | 
     for c, color, lab in ((ci, NODE_EDGE, r"$d_i$"), (cj, ROUTE_EDGE, r"$d_{i+1}$")):
         seg = ref - c
         nrm = np.array([-seg[1], seg[0]]) / max(float(np.linalg.norm(seg)), 1e-12)
-        ax.annotate(lab, xy=0.5 * (c + ref), xytext=tuple(12 * nrm), textcoords="offset points", color=color,
-                    fontsize=11, ha="center", va="center", zorder=7,
-                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 0.5})
-    info = (rf"$d_i = \|c_i - ref_i\|$ = {di:.2f} m" "\n"
-            rf"$d_{{i+1}} = \|c_{{i+1}} - ref_i\|$ = {dj:.2f} m" "\n"
-            rf"$A_i$ = {area:.2f} m$^2$, $\gamma$ = {gamma:g} m$^3$" "\n"
-            rf"$\gamma / A_i$ = {gamma / area:.3f} m" "\n"
-            rf"cost = {cost:.3f} m")
-    ax.text(1.03, 0.0, info, transform=ax.transAxes, fontsize=9, va="bottom", ha="left",
-            bbox={"facecolor": "white", "edgecolor": "0.6", "boxstyle": "round,pad=0.4"})
-    ax.text(o[0] + 0.04 * (o[2] - o[0]), o[3] - 0.04 * (o[3] - o[1]), r"$A_i$", color="white",
-            fontsize=11, fontweight="bold", ha="left", va="top", zorder=7)
-    ax.annotate(r"node $n_i$ (parent)", xy=(ri[0], ri[3]), xytext=(2, 3), textcoords="offset points",
-                color=NODE_EDGE, fontsize=9, va="bottom", ha="left")
-    ax.annotate(r"node $n_{i+1}$ (child)", xy=(rj[2], rj[1]), xytext=(-2, -4), textcoords="offset points",
-                color=ROUTE_EDGE, fontsize=9, va="top", ha="right")
+        ax.annotate(
+            lab,
+            xy=0.5 * (c + ref),
+            xytext=tuple(12 * nrm),
+            textcoords="offset points",
+            color=color,
+            fontsize=11,
+            ha="center",
+            va="center",
+            zorder=7,
+            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 0.5},
+        )
+    info = (
+        rf"$d_i = \|c_i - ref_i\|$ = {di:.2f} m"
+        "\n"
+        rf"$d_{{i+1}} = \|c_{{i+1}} - ref_i\|$ = {dj:.2f} m"
+        "\n"
+        rf"$A_i$ = {area:.2f} m$^2$, $\gamma$ = {gamma:g} m$^3$"
+        "\n"
+        rf"$\gamma / A_i$ = {gamma / area:.3f} m"
+        "\n"
+        rf"cost = {cost:.3f} m"
+    )
+    ax.text(
+        1.03,
+        0.0,
+        info,
+        transform=ax.transAxes,
+        fontsize=9,
+        va="bottom",
+        ha="left",
+        bbox={"facecolor": "white", "edgecolor": "0.6", "boxstyle": "round,pad=0.4"},
+    )
+    ax.text(
+        o[0] + 0.04 * (o[2] - o[0]),
+        o[3] - 0.04 * (o[3] - o[1]),
+        r"$A_i$",
+        color="white",
+        fontsize=11,
+        fontweight="bold",
+        ha="left",
+        va="top",
+        zorder=7,
+    )
+    ax.annotate(
+        r"node $n_i$ (parent)",
+        xy=(ri[0], ri[3]),
+        xytext=(2, 3),
+        textcoords="offset points",
+        color=NODE_EDGE,
+        fontsize=9,
+        va="bottom",
+        ha="left",
+    )
+    ax.annotate(
+        r"node $n_{i+1}$ (child)",
+        xy=(rj[2], rj[1]),
+        xytext=(-2, -4),
+        textcoords="offset points",
+        color=ROUTE_EDGE,
+        fontsize=9,
+        va="top",
+        ha="right",
+    )
     lo = np.minimum(ri[:2], rj[:2])
     hi = np.maximum(ri[2:], rj[2:])
     pad = 0.1 * float(np.max(hi - lo))
@@ -507,8 +610,9 @@ def _new_map_axes(ax: Axes | None, m: Map, size: float = 6.0) -> tuple[Figure, A
     return fig, ax
 
 
-def fig_graph(m: Map, graph: NeighborhoodGraph, *, ax: Axes | None = None, title: str | None = None,
-              panel: str = "") -> Figure:
+def fig_graph(
+    m: Map, graph: NeighborhoodGraph, *, ax: Axes | None = None, title: str | None = None, panel: str = ""
+) -> Figure:
     """Fig. 7(a) / Fig. 9(b): every node of the sparse neighborhood graph over the map.
 
     Parameters
@@ -537,9 +641,17 @@ def fig_graph(m: Map, graph: NeighborhoodGraph, *, ax: Axes | None = None, title
     return fig
 
 
-def fig_route(m: Map, graph: NeighborhoodGraph, policy: Any, *, ax: Axes | None = None,
-              title: str | None = None, panel: str = "", ref_color: str = REF_PINK,
-              arrow_length: float | None = None) -> Figure:
+def fig_route(
+    m: Map,
+    graph: NeighborhoodGraph,
+    policy: Any,
+    *,
+    ax: Axes | None = None,
+    title: str | None = None,
+    panel: str = "",
+    ref_color: str = REF_PINK,
+    arrow_length: float | None = None,
+) -> Figure:
     """Fig. 7(b) / Fig. 9(c): the route's nodes, the goal square, reference points and target frames.
 
     Parameters
@@ -571,20 +683,50 @@ def fig_route(m: Map, graph: NeighborhoodGraph, policy: Any, *, ax: Axes | None 
     draw_rects(ax, graph.rects, facecolor="none", edgecolor="0.75", linewidth=0.4, zorder=1.5)
     route = list(policy.route)
     body = [i for i in route if i != policy.goal_id]
-    draw_rects(ax, policy.rects[body], facecolor=(0.96, 0.64, 0.35, 0.28), edgecolor=ROUTE_EDGE,
-               linewidth=1.0, zorder=2)
-    draw_rects(ax, policy.rects[policy.goal_id], facecolor=GOAL_FACE, edgecolor="k", linewidth=0.8,
-               alpha=0.9, zorder=4)
+    draw_rects(
+        ax, policy.rects[body], facecolor=(0.96, 0.64, 0.35, 0.28), edgecolor=ROUTE_EDGE, linewidth=1.0, zorder=2
+    )
+    draw_rects(ax, policy.rects[policy.goal_id], facecolor=GOAL_FACE, edgecolor="k", linewidth=0.8, alpha=0.9, zorder=4)
     refs, heads = policy.route_refs()
     xmin, ymin, xmax, ymax = m.bounds
     L = arrow_length if arrow_length is not None else 0.04 * max(xmax - xmin, ymax - ymin)
-    ax.quiver(refs[:, 0], refs[:, 1], L * np.cos(heads), L * np.sin(heads), angles="xy", scale_units="xy",
-              scale=1.0, color=ARROW_RED, width=0.004, zorder=5, label=r"target frame $+x_t$")
-    ax.plot(refs[:, 0], refs[:, 1], "o", color=ref_color, mec="k", mew=0.5, ms=5, zorder=6,
-            linestyle="none", label="reference points")
+    ax.quiver(
+        refs[:, 0],
+        refs[:, 1],
+        L * np.cos(heads),
+        L * np.sin(heads),
+        angles="xy",
+        scale_units="xy",
+        scale=1.0,
+        color=ARROW_RED,
+        width=0.004,
+        zorder=5,
+        label=r"target frame $+x_t$",
+    )
+    ax.plot(
+        refs[:, 0],
+        refs[:, 1],
+        "o",
+        color=ref_color,
+        mec="k",
+        mew=0.5,
+        ms=5,
+        zorder=6,
+        linestyle="none",
+        label="reference points",
+    )
     ax.plot(*policy.start, "s", color="k", ms=6, zorder=7, linestyle="none", label="start")
-    ax.plot(*policy.goal, "*", color=GOAL_FACE, mec="k", mew=0.6, ms=13, zorder=7, linestyle="none",
-            label=f"goal (square of side {policy.goal_side:.2f} m)")
+    ax.plot(
+        *policy.goal,
+        "*",
+        color=GOAL_FACE,
+        mec="k",
+        mew=0.6,
+        ms=13,
+        zorder=7,
+        linestyle="none",
+        label=f"goal (square of side {policy.goal_side:.2f} m)",
+    )
     ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.6), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
     if title is None:
@@ -633,11 +775,28 @@ def fig09a_map(m: Map, *, ax: Axes | None = None, panel: str = "(a)") -> Figure:
     x0, y0 = xmin + 0.05 * W, ymin + 0.05 * H
     ax.add_patch(Rectangle((x0, y0), L, 0.012 * H, facecolor="k", edgecolor="k", zorder=6))
     ax.add_patch(Rectangle((x0 + L / 2, y0), L / 2, 0.012 * H, facecolor="white", edgecolor="k", zorder=7))
-    ax.text(x0 + L / 2, y0 + 0.025 * H, f"{L:g} m", ha="center", va="bottom", fontsize=9, zorder=7,
-            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1})
+    ax.text(
+        x0 + L / 2,
+        y0 + 0.025 * H,
+        f"{L:g} m",
+        ha="center",
+        va="bottom",
+        fontsize=9,
+        zorder=7,
+        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1},
+    )
     nxp, nyp = xmax - 0.06 * W, ymax - 0.16 * H
-    ax.annotate("N", xy=(nxp, nyp + 0.10 * H), xytext=(nxp, nyp), ha="center", va="top", fontsize=10,
-                fontweight="bold", zorder=7, arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.5})
+    ax.annotate(
+        "N",
+        xy=(nxp, nyp + 0.10 * H),
+        xytext=(nxp, nyp),
+        ha="center",
+        va="top",
+        fontsize=10,
+        fontweight="bold",
+        zorder=7,
+        arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.5},
+    )
     scale = m.meta.get("scale")
     name = m.name.replace("-", " ").title()
     title = f"{panel} {name}"
@@ -646,8 +805,16 @@ def fig09a_map(m: Map, *, ax: Axes | None = None, panel: str = "(a)") -> Figure:
     ax.set_title(title.strip())
     attribution = m.meta.get("attribution")
     if attribution:
-        ax.text(0.0, -0.13, "\n".join(textwrap.wrap(str(attribution), 95)), transform=ax.transAxes,
-                fontsize=5.5, color="0.3", ha="left", va="top")
+        ax.text(
+            0.0,
+            -0.13,
+            "\n".join(textwrap.wrap(str(attribution), 95)),
+            transform=ax.transAxes,
+            fontsize=5.5,
+            color="0.3",
+            ha="left",
+            va="top",
+        )
     ax.plot([], [], "s", color=LAND, mec="0.35", ms=8, linestyle="none", label="land")
     ax.plot([], [], "s", color=WATER, mec="0.35", ms=8, linestyle="none", label="water")
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
@@ -658,8 +825,7 @@ def fig09a_map(m: Map, *, ax: Axes | None = None, panel: str = "(a)") -> Figure:
 # node-count statistics
 
 
-def fig_node_counts(counts_by_map: Mapping[str, Sequence[int]],
-                    paper: Mapping[str, int] | None = None) -> Figure:
+def fig_node_counts(counts_by_map: Mapping[str, Sequence[int]], paper: Mapping[str, int] | None = None) -> Figure:
     """Node counts over sampler seeds, one panel per map, with the paper's value as a line.
 
     Parameters
@@ -678,7 +844,7 @@ def fig_node_counts(counts_by_map: Mapping[str, Sequence[int]],
     paper = PAPER_NODE_COUNTS if paper is None else paper
     names = list(counts_by_map)
     fig, axs = plt.subplots(1, len(names), figsize=(4.6 * len(names), 3.6), layout="constrained", squeeze=False)
-    rng = np.random.default_rng(0)   # jitter of the strip only
+    rng = np.random.default_rng(0)  # jitter of the strip only
     for ax, name in zip(axs[0], names):
         c = np.asarray(counts_by_map[name], dtype=float)
         ref = paper.get(name)
@@ -720,8 +886,15 @@ def fig_node_counts(counts_by_map: Mapping[str, Sequence[int]],
 # :func:`fig_terminal_decay`   x^T P x and inputs under u = K x from the boundary of Omega_alpha
 # =========================  ===============================================================
 
-__all__ += ["PAPER_MPC_CPU_S", "fig_trajectory", "fig_forces", "fig_speeds", "fig_terminal_region",
-            "fig_terminal_decay", "ellipse_projection"]
+__all__ += [
+    "PAPER_MPC_CPU_S",
+    "fig_trajectory",
+    "fig_forces",
+    "fig_speeds",
+    "fig_terminal_region",
+    "fig_terminal_decay",
+    "ellipse_projection",
+]
 
 #: Mean MPC CPU time per iteration reported by the paper (MATLAB, Intel i7 2.4 GHz):
 #: Sec. V.A.1 ("t_CPU = 0.021 s", fully actuated) and Sec. V.B.1 ("t_CPU = 0.28 s", differential).
@@ -745,9 +918,19 @@ def _held(values: np.ndarray) -> np.ndarray:
     return np.concatenate([v, v[-1:]]) if len(v) else v
 
 
-def fig_trajectory(mission: Any, run: Any, *, ax: Axes | None = None, ref_color: str = REF_PINK,
-                   panel: str = "", title: str | None = None, arrow_length: float | None = None,
-                   show_graph: bool = False, inset: bool = True, inset_half_width: float | None = None) -> Figure:
+def fig_trajectory(
+    mission: Any,
+    run: Any,
+    *,
+    ax: Axes | None = None,
+    ref_color: str = REF_PINK,
+    panel: str = "",
+    title: str | None = None,
+    arrow_length: float | None = None,
+    show_graph: bool = False,
+    inset: bool = True,
+    inset_half_width: float | None = None,
+) -> Figure:
     """Fig. 7(c) / Fig. 9(d): the trajectory over the route, reference points and target frames.
 
     Parameters
@@ -793,15 +976,48 @@ def fig_trajectory(mission: Any, run: Any, *, ax: Axes | None = None, ref_color:
         if show_graph:
             draw_rects(a, mission.graph.rects, facecolor="none", edgecolor="0.8", linewidth=0.4, zorder=1.5)
         body = [i for i in pol.route if i != pol.goal_id]
-        draw_rects(a, pol.rects[body], facecolor=(0.96, 0.64, 0.35, 0.16), edgecolor=ROUTE_EDGE,
-                   linewidth=0.8 * lw_scale, zorder=2)
-        draw_rects(a, pol.rects[pol.goal_id], facecolor=(0.0, 0.0, 0.0, 0.06), edgecolor="k",
-                   linewidth=1.3 * lw_scale, zorder=4)
+        draw_rects(
+            a,
+            pol.rects[body],
+            facecolor=(0.96, 0.64, 0.35, 0.16),
+            edgecolor=ROUTE_EDGE,
+            linewidth=0.8 * lw_scale,
+            zorder=2,
+        )
+        draw_rects(
+            a,
+            pol.rects[pol.goal_id],
+            facecolor=(0.0, 0.0, 0.0, 0.06),
+            edgecolor="k",
+            linewidth=1.3 * lw_scale,
+            zorder=4,
+        )
         a.plot(run.X[:, 0], run.X[:, 1], "-", color=TRAJ_GREEN, lw=1.8 * lw_scale, zorder=5)
-        a.plot(refs[:, 0], refs[:, 1], "o", color=ref_color, mec="k", mew=0.5, ms=4.5 * ms_scale, zorder=6,
-               linestyle="none")
-        a.quiver(refs[:, 0], refs[:, 1], length * np.cos(heads), length * np.sin(heads), angles="xy",
-                 scale_units="xy", scale=1.0, color=ARROW_RED, width=0.005, headwidth=4, headlength=5, zorder=7)
+        a.plot(
+            refs[:, 0],
+            refs[:, 1],
+            "o",
+            color=ref_color,
+            mec="k",
+            mew=0.5,
+            ms=4.5 * ms_scale,
+            zorder=6,
+            linestyle="none",
+        )
+        a.quiver(
+            refs[:, 0],
+            refs[:, 1],
+            length * np.cos(heads),
+            length * np.sin(heads),
+            angles="xy",
+            scale_units="xy",
+            scale=1.0,
+            color=ARROW_RED,
+            width=0.005,
+            headwidth=4,
+            headlength=5,
+            zorder=7,
+        )
         a.plot(run.X[0, 0], run.X[0, 1], "o", color="k", ms=6, zorder=8, linestyle="none")
         a.plot(*pol.goal, "*", color="gold", mec="k", mew=0.6, ms=10 * ms_scale, zorder=8, linestyle="none")
 
@@ -811,8 +1027,17 @@ def fig_trajectory(mission: Any, run: Any, *, ax: Axes | None = None, ref_color:
     ax.plot([], [], "o", color=ref_color, mec="k", mew=0.5, ms=5, linestyle="none", label="reference points")
     ax.plot([], [], linestyle="none", marker=r"$\rightarrow$", color=ARROW_RED, ms=12, label=r"target frame $+x_t$")
     ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.5), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
-    ax.plot([], [], "s", color="white", mec="k", mew=1.3, ms=8, linestyle="none",
-            label=f"goal square (side {pol.goal_side:.2f} m)")
+    ax.plot(
+        [],
+        [],
+        "s",
+        color="white",
+        mec="k",
+        mew=1.3,
+        ms=8,
+        linestyle="none",
+        label=f"goal square (side {pol.goal_side:.2f} m)",
+    )
     ax.plot([], [], "*", color="gold", mec="k", ms=10, linestyle="none", label="goal point")
     ax.plot([], [], "o", color="k", ms=6, linestyle="none", label="start")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
@@ -828,8 +1053,11 @@ def fig_trajectory(mission: Any, run: Any, *, ax: Axes | None = None, ref_color:
         axi.set_xlabel("")
         axi.set_ylabel("")
         axi.set_title("near the goal (magnified; x, y in m)", fontsize=8)
-        ax.add_patch(Rectangle((gx - hw, gy - hw), 2 * hw, 2 * hw, fill=False, edgecolor="0.3", linestyle=":",
-                               linewidth=1.0, zorder=9))
+        ax.add_patch(
+            Rectangle(
+                (gx - hw, gy - hw), 2 * hw, 2 * hw, fill=False, edgecolor="0.3", linestyle=":", linewidth=1.0, zorder=9
+            )
+        )
     if title is None:
         outcome = "goal reached" if run.success else f"failed ({run.reason})"
         title = f"trajectory: {outcome} after {run.sim_time:.1f} s"
@@ -837,8 +1065,7 @@ def fig_trajectory(mission: Any, run: Any, *, ax: Axes | None = None, ref_color:
     return fig
 
 
-def fig_forces(mission: Any, run: Any, *, which: str = "applied", panel: str = "",
-               title: str | None = None) -> Figure:
+def fig_forces(mission: Any, run: Any, *, which: str = "applied", panel: str = "", title: str | None = None) -> Figure:
     """Fig. 7(d) / Fig. 9(e): thruster forces ``F_j`` versus time with the thrust bounds.
 
     One stacked panel per thruster (shared time axis); the forces are drawn as held over each
@@ -871,13 +1098,18 @@ def fig_forces(mission: Any, run: Any, *, which: str = "applied", panel: str = "
     F = run.F_applied if which == "applied" else run.F_cmd
     t = _input_time(run)
     m = v.n_thrusters
-    fig, axs = plt.subplots(m, 1, figsize=(8.8, 1.45 * m + 1.0), sharex=True, layout="constrained",
-                            squeeze=False)
+    fig, axs = plt.subplots(m, 1, figsize=(8.8, 1.45 * m + 1.0), sharex=True, layout="constrained", squeeze=False)
     span = b.F_max - b.F_min
     for j, ax in enumerate(axs[:, 0]):
         name = v.thruster_names[j]
-        ax.plot(t, _held(F[:, j]), drawstyle="steps-post", color=THRUSTER_COLORS[j % len(THRUSTER_COLORS)],
-                lw=1.1, label=f"{name} ({which})")
+        ax.plot(
+            t,
+            _held(F[:, j]),
+            drawstyle="steps-post",
+            color=THRUSTER_COLORS[j % len(THRUSTER_COLORS)],
+            lw=1.1,
+            label=f"{name} ({which})",
+        )
         for bound in (b.F_min, b.F_max):
             ax.axhline(bound, color=BOUND_DARK, ls="--", lw=1.1)
         ax.set_ylim(b.F_min - 0.12 * span, b.F_max + 0.12 * span)
@@ -894,8 +1126,7 @@ def fig_forces(mission: Any, run: Any, *, which: str = "applied", panel: str = "
     return fig
 
 
-def fig_speeds(mission: Any, run: Any, *, panel: str = "", title: str | None = None,
-               show_sway: bool = False) -> Figure:
+def fig_speeds(mission: Any, run: Any, *, panel: str = "", title: str | None = None, show_sway: bool = False) -> Figure:
     """Fig. 7(e) / Fig. 9(f): surge speed ``u`` and yaw rate ``r`` versus time with their bounds.
 
     Parameters
@@ -983,9 +1214,17 @@ def ellipse_projection(P: np.ndarray, level: float, idx: Sequence[int], n: int =
     return math.sqrt(level) * (np.column_stack([np.cos(th), np.sin(th)]) @ L.T)
 
 
-def fig_terminal_region(ti: Any, vessel: Any, *, n_rays: int = 2000, seed: int = 1,
-                        levels: np.ndarray | None = None, n_show: int = 40,
-                        extra_rays: np.ndarray | None = None, extra_label: str = "given ray") -> Figure:
+def fig_terminal_region(
+    ti: Any,
+    vessel: Any,
+    *,
+    n_rays: int = 2000,
+    seed: int = 1,
+    levels: np.ndarray | None = None,
+    n_show: int = 40,
+    extra_rays: np.ndarray | None = None,
+    extra_label: str = "given ray",
+) -> Figure:
     """The terminal region ``Omega_alpha`` (10) and the Chen–Allgöwer condition behind ``alpha``.
 
     Panels (a) and (b): projections (shadows) of ``Omega_alpha`` and ``Omega_alpha_1`` onto the
@@ -1027,7 +1266,10 @@ def fig_terminal_region(ti: Any, vessel: Any, *, n_rays: int = 2000, seed: int =
     b = vessel.bounds
     fig, axs = plt.subplots(1, 3, figsize=(14.5, 4.6), layout="constrained")
     for ax, idx, name in ((axs[0], (0, 1), "(a) position error"), (axs[1], (3, 5), "(b) surge speed and yaw rate")):
-        for lev, color, lab, ls in ((a1, "#6a3d9a", r"$\Omega_{\alpha_1}$", "--"), (a, "#1f5fa8", r"$\Omega_\alpha$", "-")):
+        for lev, color, lab, ls in (
+            (a1, "#6a3d9a", r"$\Omega_{\alpha_1}$", "--"),
+            (a, "#1f5fa8", r"$\Omega_\alpha$", "-"),
+        ):
             e = ellipse_projection(P, lev, idx)
             ax.fill(e[:, 0], e[:, 1], color=color, alpha=0.12 if ls == "-" else 0.05)
             ax.plot(e[:, 0], e[:, 1], color=color, ls=ls, lw=1.6, label=f"{lab} (level {lev:.3g})")
@@ -1052,8 +1294,16 @@ def fig_terminal_region(ti: Any, vessel: Any, *, n_rays: int = 2000, seed: int =
     if min(abs(b.u_min), abs(b.u_max)) < ext_u:
         ax.plot([], [], color="k", ls="--", label=f"$u$ bounds {b.u_min:g}, {b.u_max:g} m/s")
     else:
-        ax.text(0.02, 0.02, f"$u$ bounds {b.u_min:g}, {b.u_max:g} m/s: outside the view", transform=ax.transAxes,
-                fontsize=8, color="0.3", ha="left", va="bottom")
+        ax.text(
+            0.02,
+            0.02,
+            f"$u$ bounds {b.u_min:g}, {b.u_max:g} m/s: outside the view",
+            transform=ax.transAxes,
+            fontsize=8,
+            color="0.3",
+            ha="left",
+            va="bottom",
+        )
     ax.set_xlim(-ext_u, ext_u)
     ax.set_ylim(-ext_r, ext_r)
     ax.set_aspect("auto")
@@ -1122,8 +1372,9 @@ def fig_terminal_decay(t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: Any, ves
     stage = np.einsum("knj,jl,knl->kn", X, ti.Q, X) + np.einsum("knj,jl,knl->kn", F, ti.R, F)
     J = np.sum(0.5 * (stage[:, 1:] + stage[:, :-1]) * np.diff(t)[None, :], axis=1)
     ratio = J / V[:, 0]
-    fig, (av, af, aj) = plt.subplots(1, 3, figsize=(15, 4.2), layout="constrained",
-                                     gridspec_kw={"width_ratios": [1.0, 1.0, 0.7]})
+    fig, (av, af, aj) = plt.subplots(
+        1, 3, figsize=(15, 4.2), layout="constrained", gridspec_kw={"width_ratios": [1.0, 1.0, 0.7]}
+    )
     for k in range(len(X)):
         av.plot(t, V[k] / ti.alpha, color="#1f5fa8", lw=0.8, alpha=0.5)
     av.plot([], [], color="#1f5fa8", lw=0.8, label=f"{len(X)} runs from $\\partial\\Omega_\\alpha$")
@@ -1151,8 +1402,16 @@ def fig_terminal_decay(t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: Any, ves
         af.plot([], [], color=BOUND_DARK, ls="--", label=f"bounds {b.F_min:g}, {b.F_max:g} N")
         view = max(view, 1.08 * max(abs(b.F_min), abs(b.F_max)))
     else:
-        af.text(0.02, 0.02, f"thrust bounds {b.F_min:g}, {b.F_max:g} N lie outside the view "
-                f"(max |F| = {fmax:.2f} N)", transform=af.transAxes, fontsize=8, color="0.2", ha="left", va="bottom")
+        af.text(
+            0.02,
+            0.02,
+            f"thrust bounds {b.F_min:g}, {b.F_max:g} N lie outside the view (max |F| = {fmax:.2f} N)",
+            transform=af.transAxes,
+            fontsize=8,
+            color="0.2",
+            ha="left",
+            va="bottom",
+        )
     af.set_ylim(-view, view)
     af.set_xlim(t[0], min(t[-1], 10.0))
     af.set_xlabel("t [s]")
@@ -1179,8 +1438,7 @@ def fig_terminal_decay(t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: Any, ves
 # :func:`fig_noisy_vs_nominal`   Fig. 8(b) / Fig. 10(b): one noisy run (red) vs the nominal run (dashed blue)
 # :func:`fig_forces_cmd_applied` Fig. 8(c) / Fig. 10(c): commanded vs applied forces, saturation limits
 
-__all__ += ["PAPER_SUCCESS", "FAILURE_MARKERS", "fig_mc_trajectories", "fig_noisy_vs_nominal",
-            "fig_forces_cmd_applied"]
+__all__ += ["PAPER_SUCCESS", "FAILURE_MARKERS", "fig_mc_trajectories", "fig_noisy_vs_nominal", "fig_forces_cmd_applied"]
 
 #: Monte Carlo outcomes reported by the paper as ``(successes, runs)`` under thrust noise of
 #: SNR = 1 with 25 N saturation: Sec. V.A.2 (fully actuated, 8 failures in 1000 runs, 99.2 %)
@@ -1206,23 +1464,49 @@ def _draw_route_context(ax: Axes, mission: Any, lw_scale: float = 1.0) -> None:
     draw_map(ax, mission.map)
     draw_rects(ax, mission.graph.rects, facecolor="none", edgecolor="0.82", linewidth=0.35 * lw_scale, zorder=1.5)
     body = [i for i in pol.route if i != pol.goal_id]
-    draw_rects(ax, pol.rects[body], facecolor=(0.96, 0.64, 0.35, 0.16), edgecolor=ROUTE_EDGE,
-               linewidth=0.8 * lw_scale, zorder=2)
-    draw_rects(ax, pol.rects[pol.goal_id], facecolor=(0.0, 0.0, 0.0, 0.06), edgecolor="k",
-               linewidth=1.2 * lw_scale, zorder=4)
+    draw_rects(
+        ax,
+        pol.rects[body],
+        facecolor=(0.96, 0.64, 0.35, 0.16),
+        edgecolor=ROUTE_EDGE,
+        linewidth=0.8 * lw_scale,
+        zorder=2,
+    )
+    draw_rects(
+        ax, pol.rects[pol.goal_id], facecolor=(0.0, 0.0, 0.0, 0.06), edgecolor="k", linewidth=1.2 * lw_scale, zorder=4
+    )
 
 
 def _start_goal(ax: Axes, mission: Any, label: bool = True) -> None:
     sc, pol = mission.scenario, mission.policy
-    ax.plot(sc.start[0], sc.start[1], "o", color="k", ms=6, zorder=9, linestyle="none",
-            label="start" if label else None)
-    ax.plot(*pol.goal, "*", color="gold", mec="k", mew=0.6, ms=11, zorder=9, linestyle="none",
-            label=f"goal (square of side {pol.goal_side:.2f} m)" if label else None)
+    ax.plot(
+        sc.start[0], sc.start[1], "o", color="k", ms=6, zorder=9, linestyle="none", label="start" if label else None
+    )
+    ax.plot(
+        *pol.goal,
+        "*",
+        color="gold",
+        mec="k",
+        mew=0.6,
+        ms=11,
+        zorder=9,
+        linestyle="none",
+        label=f"goal (square of side {pol.goal_side:.2f} m)" if label else None,
+    )
 
 
-def fig_mc_trajectories(mission: Any, paths: Mapping[int, np.ndarray], results: Sequence[Mapping[str, Any]], *,
-                        panel: str = "", title: str | None = None, color: str = TRAJ_GREEN,
-                        alpha: float | None = None, linewidth: float = 0.6, ax: Axes | None = None) -> Figure:
+def fig_mc_trajectories(
+    mission: Any,
+    paths: Mapping[int, np.ndarray],
+    results: Sequence[Mapping[str, Any]],
+    *,
+    panel: str = "",
+    title: str | None = None,
+    color: str = TRAJ_GREEN,
+    alpha: float | None = None,
+    linewidth: float = 0.6,
+    ax: Axes | None = None,
+) -> Figure:
     """Fig. 8(a) / Fig. 10(a): every successful Monte Carlo trajectory; failures' end points by reason.
 
     Parameters
@@ -1276,8 +1560,18 @@ def fig_mc_trajectories(mission: Any, paths: Mapping[int, np.ndarray], results: 
     for reason, n in sorted(n_reason.items()):
         marker, mcolor, text = FAILURE_MARKERS.get(reason, ("o", "0.3", reason))
         pts = np.array(by_reason.get(reason, np.zeros((0, 2)))).reshape(-1, 2)
-        ax.plot(pts[:, 0], pts[:, 1], marker, color=mcolor, mec="k", mew=0.5, ms=7, zorder=10, linestyle="none",
-                label=f"end of failed run: {text} ({n})")
+        ax.plot(
+            pts[:, 0],
+            pts[:, 1],
+            marker,
+            color=mcolor,
+            mec="k",
+            mew=0.5,
+            ms=7,
+            zorder=10,
+            linestyle="none",
+            label=f"end of failed run: {text} ({n})",
+        )
     if not failed:
         ax.plot([], [], linestyle="none", label="failed runs: none")
     _start_goal(ax, mission)
@@ -1289,9 +1583,17 @@ def fig_mc_trajectories(mission: Any, paths: Mapping[int, np.ndarray], results: 
     return fig
 
 
-def fig_noisy_vs_nominal(mission: Any, noisy: Any, nominal: Any, *, panel: str = "", title: str | None = None,
-                         inset: bool = True, inset_half_width: float | None = None,
-                         ax: Axes | None = None) -> Figure:
+def fig_noisy_vs_nominal(
+    mission: Any,
+    noisy: Any,
+    nominal: Any,
+    *,
+    panel: str = "",
+    title: str | None = None,
+    inset: bool = True,
+    inset_half_width: float | None = None,
+    ax: Axes | None = None,
+) -> Figure:
     """Fig. 8(b) / Fig. 10(b): one noisy run (red) against the noise-free run (dashed blue).
 
     Parameters
@@ -1349,8 +1651,15 @@ def fig_noisy_vs_nominal(mission: Any, noisy: Any, nominal: Any, *, panel: str =
         cy = 0.5 * (noisy.X[k, 1] + nominal.X[j, 1])
         axi = ax.inset_axes((1.10, 0.0, 0.42, 0.42))
         draw(axi, lw_scale=1.2)
-        axi.plot([noisy.X[k, 0], nominal.X[j, 0]], [noisy.X[k, 1], nominal.X[j, 1]], "o-", color="0.2", ms=3, lw=0.8,
-                 zorder=8)
+        axi.plot(
+            [noisy.X[k, 0], nominal.X[j, 0]],
+            [noisy.X[k, 1], nominal.X[j, 1]],
+            "o-",
+            color="0.2",
+            ms=3,
+            lw=0.8,
+            zorder=8,
+        )
         axi.set_xlim(cx - hw, cx + hw)
         axi.set_ylim(cy - hw, cy + hw)
         axi.set_aspect("equal", adjustable="box")
@@ -1358,8 +1667,11 @@ def fig_noisy_vs_nominal(mission: Any, noisy: Any, nominal: Any, *, panel: str =
         axi.set_xlabel("")
         axi.set_ylabel("")
         axi.set_title(f"largest distance {dmax:.2f} m, at t = {float(noisy.t[k]):.1f} s (x, y in m)", fontsize=8)
-        ax.add_patch(Rectangle((cx - hw, cy - hw), 2 * hw, 2 * hw, fill=False, edgecolor="0.3", linestyle=":",
-                               linewidth=1.0, zorder=9))
+        ax.add_patch(
+            Rectangle(
+                (cx - hw, cy - hw), 2 * hw, 2 * hw, fill=False, edgecolor="0.3", linestyle=":", linewidth=1.0, zorder=9
+            )
+        )
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
     if title is None:
         title = f"noisy vs noise-free run (largest distance between the paths {dmax:.2f} m)"
@@ -1367,8 +1679,15 @@ def fig_noisy_vs_nominal(mission: Any, noisy: Any, nominal: Any, *, panel: str =
     return fig
 
 
-def fig_forces_cmd_applied(mission: Any, run: Any, saturation: float, *, panel: str = "",
-                           title: str | None = None, show_mpc_bounds: bool = True) -> Figure:
+def fig_forces_cmd_applied(
+    mission: Any,
+    run: Any,
+    saturation: float,
+    *,
+    panel: str = "",
+    title: str | None = None,
+    show_mpc_bounds: bool = True,
+) -> Figure:
     """Fig. 8(c) / Fig. 10(c): per thruster, the MPC's (commanded) and the applied forces versus time.
 
     Parameters
@@ -1396,15 +1715,23 @@ def fig_forces_cmd_applied(mission: Any, run: Any, saturation: float, *, panel: 
     b = v.bounds
     t = _input_time(run)
     m = v.n_thrusters
-    width = 8.8 if run.steps <= 800 else 11.5           # long runs: wider, so that the switching shows
+    width = 8.8 if run.steps <= 800 else 11.5  # long runs: wider, so that the switching shows
     fig, axs = plt.subplots(m, 1, figsize=(width, 1.6 * m + 1.0), sharex=True, layout="constrained", squeeze=False)
     lim = 1.15 * max(saturation, float(np.max(np.abs(run.F_applied))) if run.steps else saturation)
     for j, ax in enumerate(axs[:, 0]):
         name = v.thruster_names[j]
-        ax.plot(t, _held(run.F_applied[:, j]), drawstyle="steps-post", color=NOISY_RED, lw=0.6, alpha=0.75,
-                label="applied (noisy, saturated)")
-        ax.plot(t, _held(run.F_cmd[:, j]), drawstyle="steps-post", color=NOMINAL_BLUE, lw=1.2,
-                label="calculated by the MPC")
+        ax.plot(
+            t,
+            _held(run.F_applied[:, j]),
+            drawstyle="steps-post",
+            color=NOISY_RED,
+            lw=0.6,
+            alpha=0.75,
+            label="applied (noisy, saturated)",
+        )
+        ax.plot(
+            t, _held(run.F_cmd[:, j]), drawstyle="steps-post", color=NOMINAL_BLUE, lw=1.2, label="calculated by the MPC"
+        )
         for s in (-saturation, saturation):
             ax.axhline(s, color=SAT_BLACK, ls="--", lw=1.1)
         ax.plot([], [], color=SAT_BLACK, ls="--", label=f"saturation $\\pm${saturation:g} N")

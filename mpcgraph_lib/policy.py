@@ -109,8 +109,13 @@ class Policy:
         return {
             "start": [float(v) for v in self.start],
             "goal": [float(v) for v in self.goal],
-            "goal_node": {"id": self.goal_id, "xmin": float(g[0]), "ymin": float(g[1]),
-                          "xmax": float(g[2]), "ymax": float(g[3])},
+            "goal_node": {
+                "id": self.goal_id,
+                "xmin": float(g[0]),
+                "ymin": float(g[1]),
+                "xmax": float(g[2]),
+                "ymax": float(g[3]),
+            },
             "goal_side": float(self.goal_side),
             "route": [int(i) for i in self.route],
             "refs": refs.tolist(),
@@ -144,7 +149,7 @@ def _solve(graph: NeighborhoodGraph, goal_rect: np.ndarray, gamma: float) -> tup
     n = graph.n_nodes
     rects = np.vstack([graph.rects, goal_rect[None, :]])
     g_pairs = overlap_pairs(rects)
-    g_pairs = g_pairs[g_pairs[:, 1] == n]              # edges to the goal square
+    g_pairs = g_pairs[g_pairs[:, 1] == n]  # edges to the goal square
     cost_g, _, _ = edge_cost(rects[g_pairs[:, 0]], rects[g_pairs[:, 1]], gamma)
     u = np.concatenate([graph.edges[:, 0], g_pairs[:, 0]]).astype(np.int64)
     v = np.concatenate([graph.edges[:, 1], g_pairs[:, 1]]).astype(np.int64)
@@ -165,8 +170,9 @@ def _follow(next_node: np.ndarray, start: int, goal_id: int) -> list[int]:
     return route
 
 
-def plan(graph: NeighborhoodGraph, start: Any, goal: Any, m: Map | None = None,
-         goal_side: float | None = None) -> Policy:
+def plan(
+    graph: NeighborhoodGraph, start: Any, goal: Any, m: Map | None = None, goal_side: float | None = None
+) -> Policy:
     """Goal node, Dijkstra policy and route from ``start`` to ``goal``.
 
     Parameters
@@ -223,16 +229,27 @@ def plan(graph: NeighborhoodGraph, start: Any, goal: Any, m: Map | None = None,
             raise PlanningError(f"start ({start[0]:g}, {start[1]:g}) is not covered by any rectangle of the graph")
         s_node = int(inside[np.argmin(dist[inside])])
         if not np.isfinite(dist[s_node]):
-            raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
-                                f"({start[0]:g}, {start[1]:g}): they lie in different graph components")
+            raise PlanningError(
+                f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
+                f"({start[0]:g}, {start[1]:g}): they lie in different graph components"
+            )
         route = _follow(nxt, s_node, graph.n_nodes)
         if p + 1 < passes:
             body = [i for i in route if i != graph.n_nodes]
             if body:
                 side = math.sqrt(np.mean(graph.areas()[body]) / GOAL_AREA_RATIO)
     ref, heading = _targets(rects, nxt, goal, route)
-    return Policy(rects=rects, goal=goal, start=start, next_node=nxt, cost_to_go=dist, ref=ref,
-                  heading=heading, route=route, goal_side=float(grect[2] - grect[0]))
+    return Policy(
+        rects=rects,
+        goal=goal,
+        start=start,
+        next_node=nxt,
+        cost_to_go=dist,
+        ref=ref,
+        heading=heading,
+        route=route,
+        goal_side=float(grect[2] - grect[0]),
+    )
 
 
 def _targets(rects: np.ndarray, nxt: np.ndarray, goal: np.ndarray, route: list[int]) -> tuple[np.ndarray, np.ndarray]:

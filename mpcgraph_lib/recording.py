@@ -34,9 +34,16 @@ import numpy as np
 __all__ = ["to_rrd", "blueprint", "hull_outline", "view_command"]
 
 _COLORS = {
-    "obstacle": [110, 110, 110], "rect": [70, 130, 220, 90], "edge": [150, 150, 200], "route": [40, 170, 70],
-    "ref": [230, 60, 160], "arrow": [220, 30, 30], "goal": [250, 170, 0], "usv": [20, 120, 20],
-    "pred": [240, 120, 0], "active": [30, 60, 200],
+    "obstacle": [110, 110, 110],
+    "rect": [70, 130, 220, 90],
+    "edge": [150, 150, 200],
+    "route": [40, 170, 70],
+    "ref": [230, 60, 160],
+    "arrow": [220, 30, 30],
+    "goal": [250, 170, 0],
+    "usv": [20, 120, 20],
+    "pred": [240, 120, 0],
+    "active": [30, 60, 200],
 }
 
 
@@ -91,8 +98,7 @@ def _boxes(rects: np.ndarray) -> dict[str, np.ndarray]:
     return {"mins": r[:, :2], "sizes": r[:, 2:] - r[:, :2]}
 
 
-def to_rrd(run: Any, mission: Any, path: str | Path, description: str = "",
-           recording_id: str | None = None) -> Path:
+def to_rrd(run: Any, mission: Any, path: str | Path, description: str = "", recording_id: str | None = None) -> Path:
     """Write one run, with its map, graph and route, to a Rerun ``.rrd`` file.
 
     The file is written to a temporary name and renamed when complete.
@@ -136,40 +142,53 @@ def _log_static(rec: Any, run: Any, mission: Any, description: str) -> None:
     import rerun as rr
 
     sc, pol, g, v, m = mission.scenario, mission.policy, mission.graph, mission.vessel, mission.map
-    text = (f"# MPC-Graph run: {sc.name}\n\n{sc.description}\n\n"
-            f"* outcome: **{run.reason}** after {run.sim_time:.1f} s ({run.steps} steps), "
-            f"recoveries {run.recoveries}\n* seed {run.seed}, SNR {run.snr}\n"
-            f"* graph: {g.n_nodes} nodes, route {len(pol.route)} nodes\n"
-            f"* NMPC: {mission.mpc.solver_name}, horizon {sc.mpc.horizon}, dt {sc.mpc.dt} s, "
-            f"median solve {np.median(run.solve_ms) if run.steps else float('nan'):.2f} ms\n\n{description}")
+    text = (
+        f"# MPC-Graph run: {sc.name}\n\n{sc.description}\n\n"
+        f"* outcome: **{run.reason}** after {run.sim_time:.1f} s ({run.steps} steps), "
+        f"recoveries {run.recoveries}\n* seed {run.seed}, SNR {run.snr}\n"
+        f"* graph: {g.n_nodes} nodes, route {len(pol.route)} nodes\n"
+        f"* NMPC: {mission.mpc.solver_name}, horizon {sc.mpc.horizon}, dt {sc.mpc.dt} s, "
+        f"median solve {np.median(run.solve_ms) if run.steps else float('nan'):.2f} ms\n\n{description}"
+    )
     rec.log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
     strips = [ring for poly in m.obstacles.geoms for ring in _closed(poly)]
     strips.append(np.asarray(m.workspace.exterior.coords))
     rec.log("world/obstacles", rr.LineStrips2D(strips, colors=_COLORS["obstacle"], radii=0.05), static=True)
-    rec.log("world/graph/rects", rr.Boxes2D(**_boxes(g.rects), colors=_COLORS["rect"], radii=0.02,
-                                            class_ids=np.arange(g.n_nodes)), static=True)
+    rec.log(
+        "world/graph/rects",
+        rr.Boxes2D(**_boxes(g.rects), colors=_COLORS["rect"], radii=0.02, class_ids=np.arange(g.n_nodes)),
+        static=True,
+    )
     if len(g.edges):
         c = g.centers()
-        rec.log("world/graph/edges", rr.LineStrips2D(np.stack([c[g.edges[:, 0]], c[g.edges[:, 1]]], axis=1),
-                                                     colors=_COLORS["edge"], radii=0.01), static=True)
+        rec.log(
+            "world/graph/edges",
+            rr.LineStrips2D(np.stack([c[g.edges[:, 0]], c[g.edges[:, 1]]], axis=1), colors=_COLORS["edge"], radii=0.01),
+            static=True,
+        )
     refs, heads = pol.route_refs()
-    rec.log("world/route", rr.Boxes2D(**_boxes(pol.rects[pol.route]), colors=_COLORS["route"], radii=0.05),
-            static=True)
+    rec.log("world/route", rr.Boxes2D(**_boxes(pol.rects[pol.route]), colors=_COLORS["route"], radii=0.05), static=True)
     rec.log("world/route/path", rr.LineStrips2D([refs], colors=_COLORS["ref"], radii=0.03), static=True)
     scale = 0.05 * max(np.ptp(np.asarray(m.bounds).reshape(2, 2), axis=0))
-    rec.log("world/refs", rr.Points2D(refs, colors=_COLORS["ref"], radii=0.1 * scale / 2,
-                                      labels=[str(i) for i in pol.route]),
-            rr.Arrows2D(origins=refs, vectors=scale * np.column_stack([np.cos(heads), np.sin(heads)]),
-                        colors=_COLORS["arrow"]), static=True)
-    rec.log("world/goal", rr.Boxes2D(**_boxes(pol.rects[pol.goal_id]), colors=_COLORS["goal"], radii=0.03),
-            static=True)
+    rec.log(
+        "world/refs",
+        rr.Points2D(refs, colors=_COLORS["ref"], radii=0.1 * scale / 2, labels=[str(i) for i in pol.route]),
+        rr.Arrows2D(
+            origins=refs, vectors=scale * np.column_stack([np.cos(heads), np.sin(heads)]), colors=_COLORS["arrow"]
+        ),
+        static=True,
+    )
+    rec.log("world/goal", rr.Boxes2D(**_boxes(pol.rects[pol.goal_id]), colors=_COLORS["goal"], radii=0.03), static=True)
     for name in v.thruster_names:
         rec.log(f"plots/inputs/{name}_cmd", rr.SeriesLines(names=f"{name} commanded"), static=True)
         rec.log(f"plots/inputs/{name}_applied", rr.SeriesLines(names=f"{name} applied"), static=True)
     for nm, group in (("F", "inputs"), ("u", "states"), ("r", "states")):
         for side in ("min", "max"):
-            rec.log(f"plots/{group}/bounds/{nm}_{side}",
-                    rr.SeriesLines(names=f"{nm} {side}", colors=[0, 0, 0], widths=0.5), static=True)
+            rec.log(
+                f"plots/{group}/bounds/{nm}_{side}",
+                rr.SeriesLines(names=f"{nm} {side}", colors=[0, 0, 0], widths=0.5),
+                static=True,
+            )
 
 
 def _log_series(rec: Any, run: Any, mission: Any) -> None:
@@ -182,31 +201,46 @@ def _log_series(rec: Any, run: Any, mission: Any) -> None:
     idx_u = [rr.TimeColumn("step", sequence=np.arange(K)), rr.TimeColumn("sim_time", duration=run.t[:K])]
     hull = hull_outline(v.length, v.beam)
     c, s = np.cos(run.X[:, 2]), np.sin(run.X[:, 2])
-    world = np.stack([run.X[:, None, 0] + c[:, None] * hull[None, :, 0] - s[:, None] * hull[None, :, 1],
-                      run.X[:, None, 1] + s[:, None] * hull[None, :, 0] + c[:, None] * hull[None, :, 1]], axis=-1)
+    world = np.stack(
+        [
+            run.X[:, None, 0] + c[:, None] * hull[None, :, 0] - s[:, None] * hull[None, :, 1],
+            run.X[:, None, 1] + s[:, None] * hull[None, :, 0] + c[:, None] * hull[None, :, 1],
+        ],
+        axis=-1,
+    )
     rec.send_columns("world/usv", indexes=idx_s, columns=rr.LineStrips2D.columns(strips=list(world)))
     # travelled path up to each step, thinned to at most ~200 points per row
-    trail = [np.vstack([run.X[: k + 1: max(1, (k + 1) // 200), :2], run.X[k:k + 1, :2]]) for k in range(n_states)]
+    trail = [np.vstack([run.X[: k + 1 : max(1, (k + 1) // 200), :2], run.X[k : k + 1, :2]]) for k in range(n_states)]
     rec.send_columns("world/usv/trail", indexes=idx_s, columns=rr.LineStrips2D.columns(strips=trail))
     active = pol.rects[run.node]
-    rec.send_columns("world/mpc/rect", indexes=idx_s, columns=rr.Boxes2D.columns(
-        centers=(active[:, :2] + active[:, 2:]) / 2, half_sizes=(active[:, 2:] - active[:, :2]) / 2))
+    rec.send_columns(
+        "world/mpc/rect",
+        indexes=idx_s,
+        columns=rr.Boxes2D.columns(
+            centers=(active[:, :2] + active[:, 2:]) / 2, half_sizes=(active[:, 2:] - active[:, :2]) / 2
+        ),
+    )
     if run.prediction is not None and K:
-        rec.send_columns("world/mpc/prediction", indexes=idx_u,
-                         columns=rr.LineStrips2D.columns(strips=list(run.prediction)))
+        rec.send_columns(
+            "world/mpc/prediction", indexes=idx_u, columns=rr.LineStrips2D.columns(strips=list(run.prediction))
+        )
     for j, name in enumerate(v.thruster_names):
         rec.send_columns(f"plots/inputs/{name}_cmd", indexes=idx_u, columns=rr.Scalars.columns(scalars=run.F_cmd[:, j]))
-        rec.send_columns(f"plots/inputs/{name}_applied", indexes=idx_u,
-                         columns=rr.Scalars.columns(scalars=run.F_applied[:, j]))
+        rec.send_columns(
+            f"plots/inputs/{name}_applied", indexes=idx_u, columns=rr.Scalars.columns(scalars=run.F_applied[:, j])
+        )
     for j, nm in ((3, "u"), (4, "v"), (5, "r")):
         rec.send_columns(f"plots/states/{nm}", indexes=idx_s, columns=rr.Scalars.columns(scalars=run.X[:, j]))
     b = v.bounds
-    for nm, lo, hi, group, idx, n in (("F", b.F_min, b.F_max, "inputs", idx_u, K),
-                                      ("u", b.u_min, b.u_max, "states", idx_s, n_states),
-                                      ("r", b.r_min, b.r_max, "states", idx_s, n_states)):
+    for nm, lo, hi, group, idx, n in (
+        ("F", b.F_min, b.F_max, "inputs", idx_u, K),
+        ("u", b.u_min, b.u_max, "states", idx_s, n_states),
+        ("r", b.r_min, b.r_max, "states", idx_s, n_states),
+    ):
         for side, val in (("min", lo), ("max", hi)):
-            rec.send_columns(f"plots/{group}/bounds/{nm}_{side}", indexes=idx,
-                             columns=rr.Scalars.columns(scalars=np.full(n, val)))
+            rec.send_columns(
+                f"plots/{group}/bounds/{nm}_{side}", indexes=idx, columns=rr.Scalars.columns(scalars=np.full(n, val))
+            )
     rec.send_columns("plots/solver/solve_ms", indexes=idx_u, columns=rr.Scalars.columns(scalars=run.solve_ms))
 
 
@@ -230,7 +264,9 @@ def view_command(path: str | Path, web: bool | None = None, port: int = 9090) ->
 
     exe = str(Path(rerun_cli.__file__).parent / "rerun")
     if web is None:
-        web = not (sys.platform in ("darwin", "win32") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        web = not (
+            sys.platform in ("darwin", "win32") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        )
     cmd = [exe, "--bind", "127.0.0.1"]
     if web:
         cmd += ["--serve-web", "--web-viewer-port", str(port)]

@@ -91,7 +91,9 @@ def run_notebooks(fast: bool = False, timeout: int = 6 * 3600) -> list[tuple[str
     for path in notebook_paths():
         t0 = time.perf_counter()
         nb = nbformat.read(path, as_version=4)
-        NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}).execute()
+        NotebookClient(
+            nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
+        ).execute()
         if not fast:
             write_text_atomic(path, nbformat.writes(nb))
         times.append((path.name, time.perf_counter() - t0))

@@ -88,8 +88,15 @@ SCENARIOS: dict[str, Scenario] = {
         start=(118.0, 12.0, float(np.pi / 2)),
         goal=(170.0, 100.0),
         graph_seed=4,
-        mpc=MPCConfig(horizon=40, dt=0.25, Q=(1.0, 1.0, 0.5, 0.1, 0.1, 0.1), terminal="lqr",
-                      terminal_scale=10.0, terminal_set=False, margin=(0.4, 0.01, 0.02)),
+        mpc=MPCConfig(
+            horizon=40,
+            dt=0.25,
+            Q=(1.0, 1.0, 0.5, 0.1, 0.1, 0.1),
+            terminal="lqr",
+            terminal_scale=10.0,
+            terminal_set=False,
+            margin=(0.4, 0.01, 0.02),
+        ),
         t_max=600.0,
         description="Paper Sec. V.B: differential-thrust USV (2 stern thrusters) in Pearl Harbor at 1:50",
     ),
@@ -114,8 +121,9 @@ def get_scenario(name: str) -> Scenario:
         raise ConfigError(f"unknown scenario {name!r} (choose from {', '.join(SCENARIOS)})") from None
 
 
-def custom_scenario(map_name: str, vessel_name: str, start: tuple[float, float, float],
-                    goal: tuple[float, float], **overrides: Any) -> Scenario:
+def custom_scenario(
+    map_name: str, vessel_name: str, start: tuple[float, float, float], goal: tuple[float, float], **overrides: Any
+) -> Scenario:
     """A scenario for a user's map and vessel with default settings.
 
     Parameters

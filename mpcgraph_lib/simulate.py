@@ -31,8 +31,19 @@ from .scenarios import Scenario
 from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
 from .vessels import CASADI, Vessel, load_vessel, rk4_step, state_derivative
 
-__all__ = ["Mission", "Run", "ActuatorNoise", "prepare", "run_mission", "violations", "run_summary", "closed_loop_cost", "OUTCOMES",
-           "RECT_TOL", "VIOLATION_TOL"]
+__all__ = [
+    "Mission",
+    "Run",
+    "ActuatorNoise",
+    "prepare",
+    "run_mission",
+    "violations",
+    "run_summary",
+    "closed_loop_cost",
+    "OUTCOMES",
+    "RECT_TOL",
+    "VIOLATION_TOL",
+]
 
 #: A position within this distance (m) of its current node still counts as inside it: the
 #: solver meets the softened rectangle constraint only to its tolerance.
@@ -104,8 +115,9 @@ class Mission:
             xs = ca.SX.sym("x", 6)
             Fs = ca.SX.sym("F", self.vessel.n_thrusters)
             f = lambda a, b: state_derivative(self.vessel, a, b, CASADI)  # noqa: E731
-            self._plant = ca.Function("plant", [xs, Fs], [rk4_step(f, xs, Fs, self.scenario.mpc.dt,
-                                                                    self.scenario.plant_substeps)])
+            self._plant = ca.Function(
+                "plant", [xs, Fs], [rk4_step(f, xs, Fs, self.scenario.mpc.dt, self.scenario.plant_substeps)]
+            )
         return np.array(self._plant(x, F)).ravel()
 
 
@@ -162,7 +174,7 @@ class ActuatorNoise:
         (m,) ndarray
             Applied forces in N, within ``[-saturation, saturation]``.
         """
-        sigma = math.sqrt(float(np.mean(F_cmd ** 2)) / self.snr_linear)
+        sigma = math.sqrt(float(np.mean(F_cmd**2)) / self.snr_linear)
         w = rng.standard_normal(F_cmd.shape) * sigma
         return np.clip(F_cmd + w, -self.saturation, self.saturation)
 
@@ -264,17 +276,24 @@ def prepare(scenario: Scenario) -> Mission:
     else:
         reason = "terminal = 'scaled-q' in the MPC configuration"
     mpc = NodeMPC(v, scenario.mpc, term)
-    return Mission(scenario=scenario, map=m, vessel=v, graph=g, policy=pol, terminal=term,
-                   terminal_reason=reason, mpc=mpc)
+    return Mission(
+        scenario=scenario, map=m, vessel=v, graph=g, policy=pol, terminal=term, terminal_reason=reason, mpc=mpc
+    )
 
 
 def _inside(rect: np.ndarray, x: float, y: float, tol: float = 0.0) -> bool:
     return rect[0] - tol <= x <= rect[2] + tol and rect[1] - tol <= y <= rect[3] + tol
 
 
-def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = None,
-                record_predictions: bool = True, x0: np.ndarray | None = None,
-                until_node: int | None = None, t_max: float | None = None) -> Run:
+def run_mission(
+    mission: Mission,
+    seed: int = 0,
+    noise: ActuatorNoise | None = None,
+    record_predictions: bool = True,
+    x0: np.ndarray | None = None,
+    until_node: int | None = None,
+    t_max: float | None = None,
+) -> Run:
     """Simulate one mission in closed loop.
 
     Parameters
@@ -378,20 +397,38 @@ def run_mission(mission: Mission, seed: int = 0, noise: ActuatorNoise | None = N
         X.append(x.copy())
     m_thr = mission.vessel.n_thrusters
     n_in = len(Fc)
-    return Run(t=np.arange(n_in + 1) * dt, X=np.array(X), node=np.array(nodes, dtype=np.int64),
-               F_cmd=np.array(Fc).reshape(n_in, m_thr), F_applied=np.array(Fa).reshape(n_in, m_thr),
-               solve_ms=np.array(sms), mpc_ok=np.array(oks, dtype=bool), slack=np.array(slk),
-               prediction=np.array(preds) if record_predictions and preds else None,
-               success=reason == "goal", reason=reason, recoveries=recoveries, outside_steps=outside,
-               seed=int(seed), snr=None if noise is None else float(noise.snr))
+    return Run(
+        t=np.arange(n_in + 1) * dt,
+        X=np.array(X),
+        node=np.array(nodes, dtype=np.int64),
+        F_cmd=np.array(Fc).reshape(n_in, m_thr),
+        F_applied=np.array(Fa).reshape(n_in, m_thr),
+        solve_ms=np.array(sms),
+        mpc_ok=np.array(oks, dtype=bool),
+        slack=np.array(slk),
+        prediction=np.array(preds) if record_predictions and preds else None,
+        success=reason == "goal",
+        reason=reason,
+        recoveries=recoveries,
+        outside_steps=outside,
+        seed=int(seed),
+        snr=None if noise is None else float(noise.snr),
+    )
 
 
 def _failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> Any:
     from .mpc import MPCResult
 
     N, m = mission.scenario.mpc.horizon, mission.vessel.n_thrusters
-    return MPCResult(F=np.zeros(m), X=np.repeat(x[None, :], N + 1, axis=0), U=np.zeros((N, m)), success=False,
-                     status=f"exception: {type(exc).__name__}: {exc}".splitlines()[0], solve_s=0.0, slack_max=0.0)
+    return MPCResult(
+        F=np.zeros(m),
+        X=np.repeat(x[None, :], N + 1, axis=0),
+        U=np.zeros((N, m)),
+        success=False,
+        status=f"exception: {type(exc).__name__}: {exc}".splitlines()[0],
+        solve_s=0.0,
+        slack_max=0.0,
+    )
 
 
 def violations(run: Run, mission: Mission, tol: float = VIOLATION_TOL) -> dict[str, int]:
@@ -447,8 +484,9 @@ def closed_loop_cost(run: Run, mission: Mission) -> float:
     X = run.X[k]
     c, s = np.cos(h), np.sin(h)
     dx, dy = X[:, 0] - ref[:, 0], X[:, 1] - ref[:, 1]
-    e = np.column_stack([c * dx + s * dy, -s * dx + c * dy, (X[:, 2] - h + np.pi) % (2 * np.pi) - np.pi,
-                         X[:, 3], X[:, 4], X[:, 5]])
+    e = np.column_stack(
+        [c * dx + s * dy, -s * dx + c * dy, (X[:, 2] - h + np.pi) % (2 * np.pi) - np.pi, X[:, 3], X[:, 4], X[:, 5]]
+    )
     F = run.F_cmd[k]
     return float(sc.mpc.dt * (np.sum(e * e * Qd) + np.sum(F * F * Rd)))
 
@@ -480,21 +518,34 @@ def run_summary(run: Run, mission: Mission) -> dict[str, Any]:
     sc = mission.scenario
     ms = run.solve_ms if run.steps else np.array([np.nan])
     return {
-        "success": bool(run.success), "reason": run.reason, "scenario": sc.name,
-        "map": mission.map.name, "map_file": mission.map.source, "vessel": mission.vessel.name,
-        "start": list(sc.start), "goal": list(sc.goal), "goal_tolerance_m": mission.goal_tolerance,
-        "saturation_N": sc.saturation if run.snr is not None else None, "seed": run.seed, "snr": run.snr,
-        "dt": sc.mpc.dt, "sim_time_s": run.sim_time, "steps": run.steps,
-        "graph": {"nodes": mission.graph.n_nodes, "route_nodes": len(mission.policy.route),
-                  "seed": sc.graph_seed},
-        "route": [int(i) for i in mission.policy.route], "recoveries": run.recoveries,
+        "success": bool(run.success),
+        "reason": run.reason,
+        "scenario": sc.name,
+        "map": mission.map.name,
+        "map_file": mission.map.source,
+        "vessel": mission.vessel.name,
+        "start": list(sc.start),
+        "goal": list(sc.goal),
+        "goal_tolerance_m": mission.goal_tolerance,
+        "saturation_N": sc.saturation if run.snr is not None else None,
+        "seed": run.seed,
+        "snr": run.snr,
+        "dt": sc.mpc.dt,
+        "sim_time_s": run.sim_time,
+        "steps": run.steps,
+        "graph": {"nodes": mission.graph.n_nodes, "route_nodes": len(mission.policy.route), "seed": sc.graph_seed},
+        "route": [int(i) for i in mission.policy.route],
+        "recoveries": run.recoveries,
         "outside_steps": run.outside_steps,
-        "mpc": {"solver": mission.mpc.solver_name, "horizon": sc.mpc.horizon,
-                "solve_ms": {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)),
-                             "max": float(np.max(ms))},
-                "failures": int(np.sum(~run.mpc_ok)), "slack_active_steps": int(np.sum(run.slack > 1e-6)),
-                "terminal": "chen-allgower" if mission.terminal is not None else "scaled-q",
-                "terminal_note": mission.terminal_reason},
+        "mpc": {
+            "solver": mission.mpc.solver_name,
+            "horizon": sc.mpc.horizon,
+            "solve_ms": {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "max": float(np.max(ms))},
+            "failures": int(np.sum(~run.mpc_ok)),
+            "slack_active_steps": int(np.sum(run.slack > 1e-6)),
+            "terminal": "chen-allgower" if mission.terminal is not None else "scaled-q",
+            "terminal_note": mission.terminal_reason,
+        },
         "violations": violations(run, mission),
         "versions": _versions(),
     }

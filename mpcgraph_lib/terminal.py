@@ -41,8 +41,16 @@ from .outputs import to_jsonable, write_json_atomic
 from .resources import cache_dir
 from .vessels import Vessel, state_derivative
 
-__all__ = ["TerminalIngredients", "NoTerminalIngredients", "terminal_ingredients", "linearize",
-           "pbh_uncontrollable_modes", "is_stabilizable", "is_controllable", "ca_condition"]
+__all__ = [
+    "TerminalIngredients",
+    "NoTerminalIngredients",
+    "terminal_ingredients",
+    "linearize",
+    "pbh_uncontrollable_modes",
+    "is_stabilizable",
+    "is_controllable",
+    "ca_condition",
+]
 
 
 class NoTerminalIngredients(MpcGraphError):
@@ -95,10 +103,17 @@ class TerminalIngredients:
             "time_domain": "continuous",
             "state_order": ["x", "y", "psi", "u", "v", "r"],
             "frame": "target frame (error state), vessel at rest",
-            "A": self.A.tolist(), "B": self.B.tolist(), "Q": self.Q.tolist(), "R": self.R.tolist(),
-            "K": self.K.tolist(), "convention": "F = K x, A_K = A + B K",
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+            "Q": self.Q.tolist(),
+            "R": self.R.tolist(),
+            "K": self.K.tolist(),
+            "convention": "F = K x, A_K = A + B K",
             "eig_AK": [[float(e.real), float(e.imag)] for e in self.eig_AK],
-            "kappa": self.kappa, "P": self.P.tolist(), "alpha_1": self.alpha_1, "alpha": self.alpha,
+            "kappa": self.kappa,
+            "P": self.P.tolist(),
+            "alpha_1": self.alpha_1,
+            "alpha": self.alpha,
         }
 
 
@@ -196,20 +211,21 @@ def _alpha_1(P: np.ndarray, K: np.ndarray, vessel: Vessel) -> float:
     rows = [(K[j], min(-b.F_min, b.F_max)) for j in range(K.shape[0])]
     e = np.eye(6)
     rows += [(e[3], min(-b.u_min, b.u_max)), (e[5], min(-b.r_min, b.r_max))]
-    return float(min(lim ** 2 / (c @ Pinv @ c) for c, lim in rows))
+    return float(min(lim**2 / (c @ Pinv @ c) for c, lim in rows))
 
 
 def _ellipsoid_samples(P: np.ndarray, n_dir: int, n_shells: int, seed: int) -> np.ndarray:
     """Points ``z / sqrt(z^T P z)`` on the unit P-ellipsoid times shell radii in (0, 1]."""
     rng = np.random.default_rng(seed)
     z = rng.standard_normal((n_dir, P.shape[0]))
-    z /= np.sqrt(np.einsum("ij,jk,ik->i", z, P, z))[:, None]      # on x^T P x = 1
+    z /= np.sqrt(np.einsum("ij,jk,ik->i", z, P, z))[:, None]  # on x^T P x = 1
     radii = np.linspace(1.0 / n_shells, 1.0, n_shells)
     return (radii[:, None, None] * z[None, :, :]).reshape(-1, P.shape[0])
 
 
-def ca_condition(vessel: Vessel, K: np.ndarray, A_K: np.ndarray, P: np.ndarray, kappa: float,
-                 x: np.ndarray) -> np.ndarray:
+def ca_condition(
+    vessel: Vessel, K: np.ndarray, A_K: np.ndarray, P: np.ndarray, kappa: float, x: np.ndarray
+) -> np.ndarray:
     """Left minus right side of the Chen–Allgöwer condition at points ``x``.
 
     Parameters
@@ -247,7 +263,7 @@ def _worst_on_shell(gap: Any, P: np.ndarray, level: float, starts: np.ndarray) -
     """
     from scipy.optimize import minimize
 
-    L = np.linalg.cholesky(np.linalg.inv(P))          # x = sqrt(level) L w / |w| has x^T P x = level
+    L = np.linalg.cholesky(np.linalg.inv(P))  # x = sqrt(level) L w / |w| has x^T P x = level
     L_inv = np.linalg.inv(L)
 
     def point(w: np.ndarray) -> np.ndarray:
@@ -264,10 +280,19 @@ def _worst_on_shell(gap: Any, P: np.ndarray, level: float, starts: np.ndarray) -
     return best
 
 
-def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5,
-                         n_directions: int = 4000, n_shells: int = 25, safety: float = 0.9,
-                         seed: int = 0, n_refine_starts: int = 8, n_refine_rounds: int = 10,
-                         cache: bool = True) -> TerminalIngredients:
+def terminal_ingredients(
+    vessel: Vessel,
+    Q: Any,
+    R: Any,
+    kappa_frac: float = 0.5,
+    n_directions: int = 4000,
+    n_shells: int = 25,
+    safety: float = 0.9,
+    seed: int = 0,
+    n_refine_starts: int = 8,
+    n_refine_rounds: int = 10,
+    cache: bool = True,
+) -> TerminalIngredients:
     """LQR gain, Lyapunov terminal weight and terminal region of a vessel.
 
     Parameters
@@ -316,22 +341,30 @@ def terminal_ingredients(vessel: Vessel, Q: Any, R: Any, kappa_frac: float = 0.5
         raise NoTerminalIngredients(
             f"vessel {vessel.name!r}: linearisation at rest is not stabilizable "
             f"(PBH rank test fails at eigenvalue {bad[0].real:.3g}{bad[0].imag:+.3g}j), "
-            "so no LQR terminal cost or terminal region exists")
-    settings = dict(kappa_frac=kappa_frac, n_directions=n_directions, n_shells=n_shells, safety=safety,
-                    seed=seed, n_refine_starts=n_refine_starts, n_refine_rounds=n_refine_rounds)
+            "so no LQR terminal cost or terminal region exists"
+        )
+    settings = dict(
+        kappa_frac=kappa_frac,
+        n_directions=n_directions,
+        n_shells=n_shells,
+        safety=safety,
+        seed=seed,
+        n_refine_starts=n_refine_starts,
+        n_refine_rounds=n_refine_rounds,
+    )
     path = _cache_path(vessel, Q, R, settings) if cache else None
     if path is not None and path.exists():
         try:
             return _from_cache(json.loads(path.read_text()), Q, R)
         except (OSError, ValueError, KeyError, TypeError):
-            pass                                   # unreadable: compute again and overwrite
+            pass  # unreadable: compute again and overwrite
     result = _compute(vessel, Q, R, A, B, **settings)
     if path is not None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             write_json_atomic(path, result.to_dict())
         except OSError:
-            pass                                   # a read-only cache only costs time
+            pass  # a read-only cache only costs time
     return result
 
 
@@ -340,8 +373,13 @@ def _cache_path(vessel: Vessel, Q: np.ndarray, R: np.ndarray, settings: dict[str
     from . import vessels as vessels_module
 
     code = Path(__file__).read_bytes() + Path(vessels_module.__file__).read_bytes()
-    doc = {"vessel": to_jsonable(asdict(vessel)), "Q": Q.tolist(), "R": R.tolist(), "settings": settings,
-           "numpy": np.__version__}
+    doc = {
+        "vessel": to_jsonable(asdict(vessel)),
+        "Q": Q.tolist(),
+        "R": R.tolist(),
+        "settings": settings,
+        "numpy": np.__version__,
+    }
     key = hashlib.sha1(code + json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
     return cache_dir() / f"terminal_{vessel.name}_{key}.json"
 
@@ -349,13 +387,34 @@ def _cache_path(vessel: Vessel, Q: np.ndarray, R: np.ndarray, settings: dict[str
 def _from_cache(doc: dict[str, Any], Q: np.ndarray, R: np.ndarray) -> TerminalIngredients:
     arr = lambda k: np.array(doc[k], dtype=float)  # noqa: E731
     eig = np.array([complex(re, im) for re, im in doc["eig_AK"]])
-    return TerminalIngredients(A=arr("A"), B=arr("B"), Q=Q, R=R, K=arr("K"), eig_AK=eig, kappa=float(doc["kappa"]),
-                               P=arr("P"), alpha_1=float(doc["alpha_1"]), alpha=float(doc["alpha"]))
+    return TerminalIngredients(
+        A=arr("A"),
+        B=arr("B"),
+        Q=Q,
+        R=R,
+        K=arr("K"),
+        eig_AK=eig,
+        kappa=float(doc["kappa"]),
+        P=arr("P"),
+        alpha_1=float(doc["alpha_1"]),
+        alpha=float(doc["alpha"]),
+    )
 
 
-def _compute(vessel: Vessel, Q: np.ndarray, R: np.ndarray, A: np.ndarray, B: np.ndarray, kappa_frac: float,
-             n_directions: int, n_shells: int, safety: float, seed: int, n_refine_starts: int,
-             n_refine_rounds: int) -> TerminalIngredients:
+def _compute(
+    vessel: Vessel,
+    Q: np.ndarray,
+    R: np.ndarray,
+    A: np.ndarray,
+    B: np.ndarray,
+    kappa_frac: float,
+    n_directions: int,
+    n_shells: int,
+    safety: float,
+    seed: int,
+    n_refine_starts: int,
+    n_refine_rounds: int,
+) -> TerminalIngredients:
     import control
 
     K_lqr, _, _ = control.lqr(A, B, Q, R)
@@ -369,7 +428,7 @@ def _compute(vessel: Vessel, Q: np.ndarray, R: np.ndarray, A: np.ndarray, B: np.
     P = np.asarray(control.lyap((A_K + kappa * np.eye(6)).T, Qs))
     P = 0.5 * (P + P.T)
     a1 = _alpha_1(P, K, vessel)
-    unit = _ellipsoid_samples(P, n_directions, n_shells, seed)   # x^T P x in (0, 1]
+    unit = _ellipsoid_samples(P, n_directions, n_shells, seed)  # x^T P x in (0, 1]
 
     def gap(x: np.ndarray) -> np.ndarray:
         return ca_condition(vessel, K, A_K, P, kappa, x)
@@ -387,7 +446,7 @@ def _compute(vessel: Vessel, Q: np.ndarray, R: np.ndarray, A: np.ndarray, B: np.
         level, shrink = lo, safety
     # polish: search locally for violations the sample missed, and lower the level along each
     # violating direction found until the condition holds there too
-    shell = unit[-n_directions:]                                   # the directions, x^T P x = 1
+    shell = unit[-n_directions:]  # the directions, x^T P x = 1
     for _ in range(n_refine_rounds):
         values = gap(np.sqrt(level) * shell)
         starts = np.sqrt(level) * shell[np.argsort(values)[-n_refine_starts:]]

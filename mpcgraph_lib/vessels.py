@@ -54,7 +54,10 @@ STATE_NAMES = ("x", "y", "psi", "u", "v", "r")
 
 #: Numeric algebra for :func:`state_derivative` (numpy arrays, broadcasting over leading axes).
 NUMPY = SimpleNamespace(
-    cos=np.cos, sin=np.sin, abs=np.abs, stack=lambda xs: np.stack(np.broadcast_arrays(*xs), axis=-1),
+    cos=np.cos,
+    sin=np.sin,
+    abs=np.abs,
+    stack=lambda xs: np.stack(np.broadcast_arrays(*xs), axis=-1),
     index=lambda a, i: a[..., i],
 )
 
@@ -62,8 +65,9 @@ NUMPY = SimpleNamespace(
 def _casadi_algebra() -> SimpleNamespace:
     import casadi as ca
 
-    return SimpleNamespace(cos=ca.cos, sin=ca.sin, abs=ca.fabs, stack=lambda xs: ca.vertcat(*xs),
-                           index=lambda a, i: a[i])
+    return SimpleNamespace(
+        cos=ca.cos, sin=ca.sin, abs=ca.fabs, stack=lambda xs: ca.vertcat(*xs), index=lambda a, i: a[i]
+    )
 
 
 class _LazyCasadi:
@@ -173,11 +177,13 @@ class Vessel:
         """(3, 3) total inertia matrix ``M_RB + M_A`` in kg, kg m, kg m^2."""
         a = self.added_mass
         m, xg = self.m, self.x_g
-        return np.array([
-            [m - a["X_udot"], 0.0, 0.0],
-            [0.0, m - a["Y_vdot"], m * xg - a["Y_rdot"]],
-            [0.0, m * xg - a["N_vdot"], self.I_z - a["N_rdot"]],
-        ])
+        return np.array(
+            [
+                [m - a["X_udot"], 0.0, 0.0],
+                [0.0, m - a["Y_vdot"], m * xg - a["Y_rdot"]],
+                [0.0, m * xg - a["N_vdot"], self.I_z - a["N_rdot"]],
+            ]
+        )
 
     @property
     def D_linear(self) -> np.ndarray:
@@ -348,7 +354,7 @@ def _param(doc: dict, section: str, name: str, unit: str, src: str) -> tuple[Any
         raise VesselError(f"{src}: missing parameter {section}.{name}")
     entry = sec[name]
     if not isinstance(entry, dict) or "value" not in entry or "unit" not in entry:
-        raise VesselError(f"{src}: {section}.{name} must be a table {{ value = ..., unit = \"{unit}\" }}, got {entry!r}")
+        raise VesselError(f'{src}: {section}.{name} must be a table {{ value = ..., unit = "{unit}" }}, got {entry!r}')
     if entry["unit"] != unit:
         raise VesselError(f"{src}: {section}.{name} has unit {entry['unit']!r}, expected {unit!r}")
     return entry["value"], str(entry.get("source", ""))
@@ -405,7 +411,7 @@ def vessel_from_dict(doc: dict, src: str = "<vessel>") -> Vessel:
         raise VesselError(f"{src}: missing parameter thrusters.T")
     t_entry = thr["T"]
     if not isinstance(t_entry, dict) or t_entry.get("unit") != _T_UNIT:
-        raise VesselError(f"{src}: thrusters.T must be {{ value = [[...],[...],[...]], unit = \"{_T_UNIT}\" }}")
+        raise VesselError(f'{src}: thrusters.T must be {{ value = [[...],[...],[...]], unit = "{_T_UNIT}" }}')
     try:
         T = np.array(t_entry.get("value"), dtype=float)
     except (TypeError, ValueError, OverflowError):

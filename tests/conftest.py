@@ -21,8 +21,9 @@ from mpcgraph_lib import graph, maps, vessels  # noqa: E402
 # A shared, slow machine: no per-example deadline, few examples by default, and the same
 # examples on every run (a CI result must not depend on luck); HYPOTHESIS_PROFILE=thorough
 # explores many more, freshly drawn.
-settings.register_profile("mpcgraph", deadline=None, max_examples=60, derandomize=True,
-                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile(
+    "mpcgraph", deadline=None, max_examples=60, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 settings.register_profile("thorough", deadline=None, max_examples=1000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "mpcgraph"))
 

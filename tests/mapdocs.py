@@ -25,9 +25,12 @@ def collection(*features: dict[str, Any], **top: Any) -> dict[str, Any]:
 
 def two_basins() -> dict[str, Any]:
     """A 20 m x 10 m arena cut in two by a wall at 9 m <= x <= 11 m: two disconnected basins."""
-    return collection(feature("workspace", [ring(0, 0, 20, 10)]),
-                      feature("obstacle", [ring(9, -1, 11, 11)]),
-                      name="two-basins", graph_defaults={"delta": 0.5, "max_side": 4.0})
+    return collection(
+        feature("workspace", [ring(0, 0, 20, 10)]),
+        feature("obstacle", [ring(9, -1, 11, 11)]),
+        name="two-basins",
+        graph_defaults={"delta": 0.5, "max_side": 4.0},
+    )
 
 
 def write_json(path: Path, doc: Any) -> Path:

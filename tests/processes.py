@@ -15,5 +15,5 @@ def proc_stats() -> dict[int, list[str]]:
                 stat = (d / "stat").read_text()
             except OSError:
                 continue
-            stats[int(d.name)] = stat[stat.rindex(")") + 2:].split()
+            stats[int(d.name)] = stat[stat.rindex(")") + 2 :].split()
     return stats

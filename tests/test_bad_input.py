@@ -11,13 +11,12 @@ import os
 from pathlib import Path
 
 import pytest
+from cli_checks import assert_user_error, run
 
 from mpcgraph_lib import maps, simulate
 
-from cli_checks import assert_user_error, run
-
 FOUR = ["--map", "four-obstacles", "--vessel", "fully-actuated"]
-OBSTACLE_POINT = "13,11"          # inside the first obstacle of four-obstacles (its representative point)
+OBSTACLE_POINT = "13,11"  # inside the first obstacle of four-obstacles (its representative point)
 
 
 def tree(root: Path) -> list[tuple[str, int]]:
@@ -28,6 +27,7 @@ def tree(root: Path) -> list[tuple[str, int]]:
 @pytest.fixture
 def no_nmpc(monkeypatch):
     """Fail the test if a command builds the NMPC (the slow part) before refusing its input."""
+
     def refuse(*args, **kwargs):
         raise AssertionError("the NMPC was built before the bad input was refused")
 
@@ -41,7 +41,7 @@ def no_nmpc(monkeypatch):
 def test_map_of_several_hundred_mb_is_refused_by_size(tmp_path, capsys):
     big = tmp_path / "huge.geojson"
     with open(big, "wb") as f:
-        f.truncate(300 * 2**20)            # sparse: 300 MB of size, no disk used, never read
+        f.truncate(300 * 2**20)  # sparse: 300 MB of size, no disk used, never read
     before = tree(tmp_path)
     out = tmp_path / "graph.json"
     code = run(["graph", "--map", str(big), "--out", str(out)])
@@ -55,29 +55,41 @@ def test_map_of_several_hundred_mb_is_refused_by_size(tmp_path, capsys):
 
 def test_run_unknown_scenario(tmp_path, capsys, no_nmpc):
     out = tmp_path / "out"
-    assert_user_error(capsys, run(["run", "--scenario", "titanic", "--out", str(out)]),
-                      "unknown scenario 'titanic'", "fully-actuated")
+    assert_user_error(
+        capsys, run(["run", "--scenario", "titanic", "--out", str(out)]), "unknown scenario 'titanic'", "fully-actuated"
+    )
     assert not out.exists()
 
 
 def test_montecarlo_unknown_scenario(tmp_path, capsys):
     out = tmp_path / "study"
-    assert_user_error(capsys, run(["montecarlo", "--scenario", "titanic", "--runs", "2", "--out", str(out), "--quiet"]),
-                      "unknown scenario 'titanic'")
+    assert_user_error(
+        capsys,
+        run(["montecarlo", "--scenario", "titanic", "--runs", "2", "--out", str(out), "--quiet"]),
+        "unknown scenario 'titanic'",
+    )
     assert not out.exists()
 
 
 def test_run_unknown_solver(tmp_path, capsys, no_nmpc):
     out = tmp_path / "out"
-    assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", "--solver", "osqp", "--out", str(out)]),
-                      "unknown solver 'osqp'", "rti", "ipopt")
+    assert_user_error(
+        capsys,
+        run(["run", "--scenario", "fully-actuated", "--solver", "osqp", "--out", str(out)]),
+        "unknown solver 'osqp'",
+        "rti",
+        "ipopt",
+    )
     assert not out.exists()
 
 
 def test_montecarlo_unknown_solver(tmp_path, capsys):
     out = tmp_path / "study"
-    assert_user_error(capsys, run(["montecarlo", "--scenario", "differential", "--solver", "", "--runs", "2",
-                                   "--out", str(out), "--quiet"]), "unknown solver ''")
+    assert_user_error(
+        capsys,
+        run(["montecarlo", "--scenario", "differential", "--solver", "", "--runs", "2", "--out", str(out), "--quiet"]),
+        "unknown solver ''",
+    )
     assert not out.exists()
 
 
@@ -91,7 +103,9 @@ def test_montecarlo_runs_minus_three(tmp_path, capsys):
 @pytest.mark.parametrize("snr", ["-1", "nan"])
 def test_montecarlo_snr_not_positive_or_nan(snr, tmp_path, capsys):
     out = tmp_path / "study"
-    code = run(["montecarlo", "--scenario", "fully-actuated", "--runs", "2", "--snr", snr, "--out", str(out), "--quiet"])
+    code = run(
+        ["montecarlo", "--scenario", "fully-actuated", "--runs", "2", "--snr", snr, "--out", str(out), "--quiet"]
+    )
     assert_user_error(capsys, code, "--snr", f"'{snr}'")
     assert not out.exists()
 
@@ -107,8 +121,7 @@ def test_run_snr_not_positive_or_nan(snr, tmp_path, capsys, no_nmpc):
 def test_run_out_is_a_file(tmp_path, capsys, no_nmpc):
     out = tmp_path / "results"
     out.write_text("keep me")
-    assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", "--out", str(out)]),
-                      str(out), "is a file")
+    assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", "--out", str(out)]), str(out), "is a file")
     assert out.read_text() == "keep me" and tree(tmp_path) == [("results", 7)]
 
 
@@ -116,8 +129,9 @@ def test_run_out_under_a_regular_file_cannot_be_created(tmp_path, capsys, no_nmp
     blocker = tmp_path / "plain-file"
     blocker.write_text("x")
     out = blocker / "sub"
-    assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", "--out", str(out)]),
-                      str(out), "cannot be created")
+    assert_user_error(
+        capsys, run(["run", "--scenario", "fully-actuated", "--out", str(out)]), str(out), "cannot be created"
+    )
     assert tree(tmp_path) == [("plain-file", 1)]
 
 
@@ -128,8 +142,9 @@ def test_run_out_in_a_read_only_folder(tmp_path, capsys, no_nmpc):
     locked.chmod(0o500)
     try:
         out = locked / "sub"
-        assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", "--out", str(out)]),
-                          str(out), "not writable")
+        assert_user_error(
+            capsys, run(["run", "--scenario", "fully-actuated", "--out", str(out)]), str(out), "not writable"
+        )
         assert list(locked.iterdir()) == []
     finally:
         locked.chmod(0o700)
@@ -140,15 +155,26 @@ def test_run_out_already_holds_results(tmp_path, capsys, no_nmpc):
     out.mkdir()
     (out / "summary.json").write_text("{}")
     before = tree(tmp_path)
-    assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", "--out", str(out)]),
-                      str(out), "already holds results", "--force")
+    assert_user_error(
+        capsys,
+        run(["run", "--scenario", "fully-actuated", "--out", str(out)]),
+        str(out),
+        "already holds results",
+        "--force",
+    )
     assert tree(tmp_path) == before and (out / "summary.json").read_text() == "{}"
 
 
 POINTS = {
-    "start in an obstacle": (["--start", f"{OBSTACLE_POINT},0", "--goal", "37,37"], ["start (13, 11)", "inside an obstacle"]),
+    "start in an obstacle": (
+        ["--start", f"{OBSTACLE_POINT},0", "--goal", "37,37"],
+        ["start (13, 11)", "inside an obstacle"],
+    ),
     "goal in an obstacle": (["--start", "3,3,0", "--goal", OBSTACLE_POINT], ["goal (13, 11)", "inside an obstacle"]),
-    "start outside the workspace": (["--start", "-5,3,0", "--goal", "37,37"], ["start (-5, 3)", "outside the workspace"]),
+    "start outside the workspace": (
+        ["--start", "-5,3,0", "--goal", "37,37"],
+        ["start (-5, 3)", "outside the workspace"],
+    ),
     "goal outside the workspace": (["--start", "3,3,0", "--goal", "50,41"], ["goal (50, 41)", "outside the workspace"]),
 }
 
@@ -190,8 +216,8 @@ def test_outputs_are_written_to_a_temporary_name_and_renamed(tmp_path, monkeypat
     monkeypatch.setattr(outputs.os, "replace", broken)
     with pytest.raises(OSError):
         outputs.write_json_atomic(dest, {"a": 2})
-    assert dest.read_text() == '{\n "a": 1\n}\n'              # the old file is untouched
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["graph.json"]   # no temporary left
+    assert dest.read_text() == '{\n "a": 1\n}\n'  # the old file is untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["graph.json"]  # no temporary left
 
 
 def test_library_never_unpickles_or_executes_input():

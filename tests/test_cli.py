@@ -8,12 +8,11 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from mpcgraph_lib import graph, maps, vessels
-
 from cli_checks import assert_user_error, run
 from conftest import BUILTIN_MAPS, BUILTIN_VESSELS
 from mapdocs import collection, feature, ring, two_basins, write_json
+
+from mpcgraph_lib import graph, maps, vessels
 
 CONSOLE_SCRIPT = Path(sys.executable).parent / "mpcgraph"
 ROUTE = ["route", "--map", "four-obstacles", "--seed", "1"]
@@ -42,8 +41,19 @@ def test_maps_lists_the_builtin_maps(capsys):
 def test_vessel_show_json(name, capsys):
     assert run(["vessel", "show", name, "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    for key in ("name", "n_thrusters", "M", "D_linear", "D_quadratic", "mass", "x_g", "added_mass", "T",
-                "bounds", "coriolis"):
+    for key in (
+        "name",
+        "n_thrusters",
+        "M",
+        "D_linear",
+        "D_quadratic",
+        "mass",
+        "x_g",
+        "added_mass",
+        "T",
+        "bounds",
+        "coriolis",
+    ):
         assert key in doc, key
     assert doc["name"] == name
     assert doc == json.loads(json.dumps(vessels.load_vessel(name).to_dict()))
@@ -71,7 +81,7 @@ def test_graph_writes_graph_json(tmp_path, capsys):
     m = maps.load_map("four-obstacles")
     g = graph.build_graph(m, graph.config_for_map(m), 1)
     assert strip_timing(doc) == strip_timing(json.loads(json.dumps(g.to_dict())))
-    assert not [p for p in tmp_path.iterdir() if p.name != "graph.json"]     # no temporary left behind
+    assert not [p for p in tmp_path.iterdir() if p.name != "graph.json"]  # no temporary left behind
 
 
 def test_graph_same_seed_same_file(tmp_path, capsys):
@@ -147,12 +157,17 @@ def files(tmp_path, builtin_map):
     malformed.write_text('{"type": "FeatureCollection", "features": [', encoding="utf-8")
     return {
         "malformed": malformed,
-        "invalid": write_json(tmp_path / "invalid.geojson", collection(
-            feature("workspace", [[[0, 0], [10, 10], [10, 0], [0, 10], [0, 0]]]))),
-        "unclosed": write_json(tmp_path / "unclosed.geojson", collection(
-            feature("workspace", [ring(0, 0, 10, 10)[:-1] + [[0, 1]]]))),
-        "no-free": write_json(tmp_path / "no-free.geojson", collection(
-            feature("workspace", [ring(0, 0, 10, 10)]), feature("obstacle", [ring(-1, -1, 11, 11)]))),
+        "invalid": write_json(
+            tmp_path / "invalid.geojson",
+            collection(feature("workspace", [[[0, 0], [10, 10], [10, 0], [0, 10], [0, 0]]])),
+        ),
+        "unclosed": write_json(
+            tmp_path / "unclosed.geojson", collection(feature("workspace", [ring(0, 0, 10, 10)[:-1] + [[0, 1]]]))
+        ),
+        "no-free": write_json(
+            tmp_path / "no-free.geojson",
+            collection(feature("workspace", [ring(0, 0, 10, 10)]), feature("obstacle", [ring(-1, -1, 11, 11)])),
+        ),
         "two-basins": write_json(tmp_path / "two-basins.geojson", two_basins()),
         "obstacle": f"{p.x:.6f},{p.y:.6f}",
     }
@@ -169,26 +184,40 @@ BAD = {
     "invalid polygon": (["graph", "--map", "{invalid}"], ["invalid.geojson", "Self-intersection"]),
     "unclosed ring": (["graph", "--map", "{unclosed}"], ["unclosed.geojson", "not closed"]),
     "no free space": (["graph", "--map", "{no-free}"], ["no-free.geojson", "no free water"]),
-    "start inside an obstacle": (["route", "--map", "four-obstacles", "--start", "{obstacle}", "--goal", "37,37"],
-                                 ["start", "inside an obstacle"]),
-    "goal inside an obstacle": (["route", "--map", "four-obstacles", "--start", "3,3", "--goal", "{obstacle}"],
-                                ["goal", "inside an obstacle"]),
-    "start outside the workspace": (["route", "--map", "four-obstacles", "--start=-5,3", "--goal", "37,37"],
-                                    ["start (-5, 3)", "outside the workspace"]),
-    "goal outside the workspace": (["route", "--map", "four-obstacles", "--start", "3,3", "--goal", "50,50"],
-                                   ["goal (50, 50)", "outside the workspace"]),
-    "goal unreachable": (["route", "--map", "{two-basins}", "--start", "3,5", "--goal", "17,5"],
-                         ["not reachable", "(17, 5)"]),
-    "start with a semicolon": (["route", "--map", "four-obstacles", "--start", "3;3", "--goal", "37,37"],
-                               ["--start", "'3;3'"]),
-    "start not numbers": (["route", "--map", "four-obstacles", "--start", "a,b", "--goal", "37,37"],
-                          ["--start", "'a,b'"]),
-    "start nan": (["route", "--map", "four-obstacles", "--start", "nan,1", "--goal", "37,37"],
-                  ["--start", "'nan,1'"]),
-    "goal infinite": (["route", "--map", "four-obstacles", "--start", "3,3", "--goal", "inf,1"],
-                      ["--goal", "'inf,1'"]),
-    "goal with three numbers": (["route", "--map", "four-obstacles", "--start", "3,3", "--goal", "1,2,3"],
-                                ["--goal", "'1,2,3'"]),
+    "start inside an obstacle": (
+        ["route", "--map", "four-obstacles", "--start", "{obstacle}", "--goal", "37,37"],
+        ["start", "inside an obstacle"],
+    ),
+    "goal inside an obstacle": (
+        ["route", "--map", "four-obstacles", "--start", "3,3", "--goal", "{obstacle}"],
+        ["goal", "inside an obstacle"],
+    ),
+    "start outside the workspace": (
+        ["route", "--map", "four-obstacles", "--start=-5,3", "--goal", "37,37"],
+        ["start (-5, 3)", "outside the workspace"],
+    ),
+    "goal outside the workspace": (
+        ["route", "--map", "four-obstacles", "--start", "3,3", "--goal", "50,50"],
+        ["goal (50, 50)", "outside the workspace"],
+    ),
+    "goal unreachable": (
+        ["route", "--map", "{two-basins}", "--start", "3,5", "--goal", "17,5"],
+        ["not reachable", "(17, 5)"],
+    ),
+    "start with a semicolon": (
+        ["route", "--map", "four-obstacles", "--start", "3;3", "--goal", "37,37"],
+        ["--start", "'3;3'"],
+    ),
+    "start not numbers": (
+        ["route", "--map", "four-obstacles", "--start", "a,b", "--goal", "37,37"],
+        ["--start", "'a,b'"],
+    ),
+    "start nan": (["route", "--map", "four-obstacles", "--start", "nan,1", "--goal", "37,37"], ["--start", "'nan,1'"]),
+    "goal infinite": (["route", "--map", "four-obstacles", "--start", "3,3", "--goal", "inf,1"], ["--goal", "'inf,1'"]),
+    "goal with three numbers": (
+        ["route", "--map", "four-obstacles", "--start", "3,3", "--goal", "1,2,3"],
+        ["--goal", "'1,2,3'"],
+    ),
     "negative seed": (["graph", "--map", "four-obstacles", "--seed", "-1"], ["--seed", "'-1'"]),
     "seed not an integer": (["graph", "--map", "four-obstacles", "--seed", "1.5"], ["--seed", "'1.5'"]),
     "pc of one": (["graph", "--map", "four-obstacles", "--pc", "1"], ["--pc", "'1'"]),
@@ -248,8 +277,13 @@ def test_negative_coordinate_as_separate_argument(capsys):
 
 def test_console_script_reports_a_user_error_without_traceback(tmp_path):
     out = tmp_path / "route.json"
-    proc = subprocess.run([str(CONSOLE_SCRIPT), "route", "--map", "atlantis", *START_GOAL, "--out", str(out)],
-                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    proc = subprocess.run(
+        [str(CONSOLE_SCRIPT), "route", "--map", "atlantis", *START_GOAL, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 2, proc
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.splitlines()

@@ -77,7 +77,9 @@ def test_each_funnel_reaches_the_next_node():
             # a start point in this node but outside the next one
             while True:
                 p = rng.uniform(r[:2] + 0.05, r[2:] - 0.05)
-                if not (pol.rects[nxt][0] <= p[0] <= pol.rects[nxt][2] and pol.rects[nxt][1] <= p[1] <= pol.rects[nxt][3]):
+                if not (
+                    pol.rects[nxt][0] <= p[0] <= pol.rects[nxt][2] and pol.rects[nxt][1] <= p[1] <= pol.rects[nxt][3]
+                ):
                     break
             x0 = np.array([p[0], p[1], rng.uniform(-np.pi, np.pi), 0.0, 0.0, 0.0])
             run = simulate.run_mission(mission, x0=x0, until_node=nxt, t_max=30.0, record_predictions=False)

@@ -16,9 +16,20 @@ import re
 
 import pytest
 
-PUBLIC_MODULES = ["vessels", "maps", "graph", "policy", "terminal", "mpc", "simulate", "scenarios", "outputs",
-                  "reproduce", "errors"]
-OPTIONAL_MODULES = ["plotting", "montecarlo", "recording"]   # tested when present
+PUBLIC_MODULES = [
+    "vessels",
+    "maps",
+    "graph",
+    "policy",
+    "terminal",
+    "mpc",
+    "simulate",
+    "scenarios",
+    "outputs",
+    "reproduce",
+    "errors",
+]
+OPTIONAL_MODULES = ["plotting", "montecarlo", "recording"]  # tested when present
 
 SECTION = re.compile(r"^(?P<title>[A-Z][A-Za-z ]+)\n-{3,}\s*$", re.M)
 ENTRY = re.compile(r"^(?P<names>\*{0,2}[A-Za-z_]\w*(?:\s*,\s*\*{0,2}[A-Za-z_]\w*)*)\s*:(?:\s|$)")
@@ -35,7 +46,7 @@ def sections(doc: str) -> dict[str, str]:
     out = {}
     for k, h in enumerate(heads):
         end = heads[k + 1].start() if k + 1 < len(heads) else len(doc)
-        out[h.group("title").strip()] = doc[h.end():end]
+        out[h.group("title").strip()] = doc[h.end() : end]
     return out
 
 
@@ -57,9 +68,13 @@ def parameters(func) -> list[str]:
         sig = inspect.signature(func)
     except (TypeError, ValueError):
         return []
-    return [p.name for p in sig.parameters.values()
-            if p.name not in ("self", "cls") and not p.name.startswith("_")
-            and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    return [
+        p.name
+        for p in sig.parameters.values()
+        if p.name not in ("self", "cls")
+        and not p.name.startswith("_")
+        and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+    ]
 
 
 def public_objects() -> list[tuple[str, object]]:
@@ -102,8 +117,20 @@ def test_public_object_has_a_numpydoc_docstring(qualname, obj):
     summary = doc.strip().splitlines()[0]
     assert summary.strip() and not SECTION.match(doc.strip()), f"{qualname}: no one-line summary"
     for title in sections(doc):
-        assert title in ("Parameters", "Other Parameters", "Returns", "Yields", "Raises", "Warns", "Attributes",
-                         "Methods", "See Also", "Notes", "References", "Examples"), f"{qualname}: section {title!r}"
+        assert title in (
+            "Parameters",
+            "Other Parameters",
+            "Returns",
+            "Yields",
+            "Raises",
+            "Warns",
+            "Attributes",
+            "Methods",
+            "See Also",
+            "Notes",
+            "References",
+            "Examples",
+        ), f"{qualname}: section {title!r}"
 
 
 def undocumented_function_parameters(qualname: str, func) -> list[str]:
@@ -140,6 +167,7 @@ def test_every_parameter_is_documented(qualname, obj):
 
 def test_the_checker_itself():
     """The section parser finds what it should and nothing else."""
+
     def f(a, b, c, *args, d=1, **kw):
         """Summary.
 

@@ -23,12 +23,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from processes import proc_stats
 
 from mpcgraph_lib import montecarlo, scenarios, simulate
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many
 from mpcgraph_lib.mpc import MPCResult
-
-from processes import proc_stats
 
 _BASE = scenarios.get_scenario("fully-actuated")
 FAST_NAME = "fully-actuated-short"
@@ -129,7 +128,7 @@ def pool_workers(parent: int) -> set[int]:
             cmd = (d / "cmdline").read_bytes()
         except OSError:
             continue
-        fields = stat[stat.rindex(")") + 2:].split()
+        fields = stat[stat.rindex(")") + 2 :].split()
         if int(fields[1]) == parent and fields[0] != "Z" and b"spawn_main" in cmd:
             found.add(int(d.name))
     return found
@@ -204,11 +203,26 @@ def test_interrupted_cli_study_is_consistent_and_resumes(reference, tmp_path):
     script = tmp_path / "mpcgraph_test_cli.py"
     script.write_text(SCRIPT)
     out = tmp_path / "study"
-    cmd = [sys.executable, str(script), "montecarlo", "--scenario", FAST_NAME, "--runs", str(RUNS),
-           "--workers", "2", "--snr", "1", "--out", str(out), "--quiet"]
+    cmd = [
+        sys.executable,
+        str(script),
+        "montecarlo",
+        "--scenario",
+        FAST_NAME,
+        "--runs",
+        str(RUNS),
+        "--workers",
+        "2",
+        "--snr",
+        "1",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     # its own session: the SIGINT goes to the whole group (main process and workers), as Ctrl-C
-    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     try:
         wait_for(lambda: data_lines(out / "results.csv") >= 2 or proc.poll() is not None, 90, "two results")
         assert proc.poll() is None, proc.communicate()
@@ -266,8 +280,15 @@ def bad_solve(mpc, mode: str):
     if mode == "raises":
         raise RuntimeError("test: the solver crashed")
     N, m = mpc.config.horizon, mpc.vessel.n_thrusters
-    return MPCResult(F=np.full(m, np.nan), X=np.zeros((N + 1, 6)), U=np.full((N, m), np.nan),
-                     success=mode == "nan", status=f"test: {mode}", solve_s=0.0, slack_max=0.0)
+    return MPCResult(
+        F=np.full(m, np.nan),
+        X=np.zeros((N + 1, 6)),
+        U=np.full((N, m), np.nan),
+        success=mode == "nan",
+        status=f"test: {mode}",
+        solve_s=0.0,
+        slack_max=0.0,
+    )
 
 
 def scripted_solver(mpc, fail_from: int, fail_to: float, mode: str):
@@ -294,7 +315,7 @@ def test_one_bad_solve_applies_the_previous_plan(mission, monkeypatch, mode):
     monkeypatch.setattr(mission.mpc, "solve", solve)
     noise = simulate.ActuatorNoise(1.0, FAST.saturation)
     run = simulate.run_mission(mission, seed=3, noise=noise, record_predictions=False, t_max=2.0)
-    assert run.reason == "timeout" and run.steps == 20        # the run went on to its end
+    assert run.reason == "timeout" and run.steps == 20  # the run went on to its end
     assert not run.mpc_ok[K] and run.mpc_ok[np.arange(run.steps) != K].all()
     # the fallback: the second input of the last good plan, not the NaN of the bad one
     np.testing.assert_array_equal(run.F_cmd[K], calls[K - 1].U[1])
@@ -307,10 +328,9 @@ def test_solver_bad_for_a_whole_horizon_ends_the_run(mission, monkeypatch, mode)
     K, N = 3, mission.scenario.mpc.horizon
     solve, calls = scripted_solver(mission.mpc, K, float("inf"), mode)
     monkeypatch.setattr(mission.mpc, "solve", solve)
-    run = simulate.run_mission(mission, seed=3, noise=simulate.ActuatorNoise(1.0), record_predictions=False,
-                               t_max=5.0)
+    run = simulate.run_mission(mission, seed=3, noise=simulate.ActuatorNoise(1.0), record_predictions=False, t_max=5.0)
     assert run.reason == "solver" and not run.success
-    assert run.steps == K + N                                   # N fallback steps, then it gives up
+    assert run.steps == K + N  # N fallback steps, then it gives up
     assert run.mpc_ok[:K].all() and not run.mpc_ok[K:].any()
     # the fallback walks along the last good plan (its last input held at the end)
     plan = calls[K - 1].U
@@ -323,10 +343,13 @@ def test_solver_bad_for_a_whole_horizon_ends_the_run(mission, monkeypatch, mode)
 def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode):
     """run_many with the pool replaced by threads (so the test can patch the worker's solver):
     the broken seed is recorded as a solver failure, the others as usual."""
-    scenario = dataclasses.replace(FAST, t_max=2.5)             # a whole failed horizon, then the timeout
+    scenario = dataclasses.replace(FAST, t_max=2.5)  # a whole failed horizon, then the timeout
     bad, n = 2, 4
-    monkeypatch.setattr(montecarlo, "ProcessPoolExecutor",
-                        lambda max_workers, mp_context=None, initializer=None: ThreadPoolExecutor(max_workers))
+    monkeypatch.setattr(
+        montecarlo,
+        "ProcessPoolExecutor",
+        lambda max_workers, mp_context=None, initializer=None: ThreadPoolExecutor(max_workers),
+    )
     monkeypatch.setattr(montecarlo, "_MISSIONS", {})
     real_one = montecarlo.run_one_seed
 
@@ -355,12 +378,16 @@ def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode
 # a Dask worker is lost
 
 
-@pytest.mark.filterwarnings("ignore:Port 8787 is already in use")   # two clusters at once (-n 2)
+@pytest.mark.filterwarnings("ignore:Port 8787 is already in use")  # two clusters at once (-n 2)
 def test_lost_dask_worker_every_seed_done_once(reference, tmp_path, append_log):
     distributed = pytest.importorskip("dask.distributed", reason="dask[distributed] is an optional extra")
     out = tmp_path / "dask"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         pids = client.run(os.getpid)
         assert len(pids) == 2
         th = StudyThread(StudyConfig(FAST, snr=1.0), RUNS, out, scheduler=cluster.scheduler_address, progress=False)

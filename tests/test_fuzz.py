@@ -13,7 +13,8 @@ import json
 import tomllib
 
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from mpcgraph_lib import maps, vessels
 from mpcgraph_lib.errors import MapError, MpcGraphError, VesselError
@@ -24,14 +25,26 @@ VESSEL_TEXT = {n: (data_dir("vessels") / f"{n}.toml").read_text(encoding="utf-8"
 MAP_DOCS = {n: json.loads(t) for n, t in MAP_TEXT.items()}
 VESSEL_DOCS = {n: tomllib.loads(t) for n, t in VESSEL_TEXT.items()}
 
-numbers = st.one_of(st.integers(), st.integers(-(10**400), 10**400), st.floats(),
-                    st.sampled_from([0, -1, 1e308, -1e308, 1e-320, float("nan"), float("inf")]))
-scalars = st.one_of(st.none(), st.booleans(), numbers, st.text(max_size=12),
-                    st.sampled_from(["Feature", "FeatureCollection", "Polygon", "MultiPolygon", "workspace",
-                                     "obstacle", "kg", "m", "1; 1; m"]))
-json_values = st.recursive(scalars, lambda kids: st.one_of(st.lists(kids, max_size=5),
-                                                           st.dictionaries(st.text(max_size=8), kids, max_size=5)),
-                           max_leaves=25)
+numbers = st.one_of(
+    st.integers(),
+    st.integers(-(10**400), 10**400),
+    st.floats(),
+    st.sampled_from([0, -1, 1e308, -1e308, 1e-320, float("nan"), float("inf")]),
+)
+scalars = st.one_of(
+    st.none(),
+    st.booleans(),
+    numbers,
+    st.text(max_size=12),
+    st.sampled_from(
+        ["Feature", "FeatureCollection", "Polygon", "MultiPolygon", "workspace", "obstacle", "kg", "m", "1; 1; m"]
+    ),
+)
+json_values = st.recursive(
+    scalars,
+    lambda kids: st.one_of(st.lists(kids, max_size=5), st.dictionaries(st.text(max_size=8), kids, max_size=5)),
+    max_leaves=25,
+)
 
 # fuzzing draws big, rejected-in-the-first-check inputs: no per-example health checks
 fuzz = settings(suppress_health_check=list(HealthCheck))
@@ -44,7 +57,7 @@ def _paths(doc, prefix=()):
         for k, v in doc.items():
             yield from _paths(v, prefix + (k,))
     elif isinstance(doc, list):
-        for i, v in enumerate(doc[:6]):           # the first few elements of long coordinate lists
+        for i, v in enumerate(doc[:6]):  # the first few elements of long coordinate lists
             yield from _paths(v, prefix + (i,))
 
 
@@ -133,16 +146,17 @@ def mutated_text(draw, texts):
         if op == "insert":
             b[i:i] = draw(st.binary(min_size=1, max_size=8) | st.text(max_size=8).map(str.encode))
         elif op == "delete":
-            del b[i:i + draw(st.integers(1, 40))]
+            del b[i : i + draw(st.integers(1, 40))]
         elif op == "overwrite":
-            b[i:i + 1] = draw(st.binary(min_size=1, max_size=1))
+            b[i : i + 1] = draw(st.binary(min_size=1, max_size=1))
         else:
             del b[i:]
     return bytes(b)
 
 
-file_contents = st.one_of(st.binary(max_size=200), st.text(max_size=200).map(str.encode),
-                          json_values.map(lambda v: json.dumps(v).encode()))
+file_contents = st.one_of(
+    st.binary(max_size=200), st.text(max_size=200).map(str.encode), json_values.map(lambda v: json.dumps(v).encode())
+)
 
 
 @pytest.fixture(scope="module")
@@ -166,8 +180,15 @@ def test_load_vessel_from_arbitrary_bytes(scratch, content):
     _only(VesselError, vessels.load_vessel, path)
 
 
-@pytest.mark.parametrize("text", ["x = " + "9" * 5000, "x = " + "[" * 100_000, "x = 1e99999",
-                                  "[rigid_body]\nm = { value = " + "9" * 400 + ", unit = \"kg\" }"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "x = " + "9" * 5000,
+        "x = " + "[" * 100_000,
+        "x = 1e99999",
+        "[rigid_body]\nm = { value = " + "9" * 400 + ', unit = "kg" }',
+    ],
+)
 def test_load_vessel_extreme_toml(tmp_path, text):
     """Integers beyond the digit limit, nesting beyond the recursion limit, overflowing floats."""
     path = tmp_path / "extreme.toml"
@@ -175,13 +196,18 @@ def test_load_vessel_extreme_toml(tmp_path, text):
     _only(VesselError, vessels.load_vessel, path)
 
 
-@pytest.mark.parametrize("text", ['{"type": "FeatureCollection", "features": [], "n": ' + "9" * 5000 + "}",
-                                  '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": '
-                                  '{"role": "workspace"}, "geometry": {"type": "Polygon", "coordinates": '
-                                  '[[[0, 0], [' + "9" * 400 + ', 0], [1, 1], [0, 0]]]}}]}',
-                                  '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": '
-                                  '{"role": "workspace"}, "geometry": {"type": "Polygon", "coordinates": '
-                                  '[[0, 0, 5, 5]]}}]}'])
+@pytest.mark.parametrize(
+    "text",
+    [
+        '{"type": "FeatureCollection", "features": [], "n": ' + "9" * 5000 + "}",
+        '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": '
+        '{"role": "workspace"}, "geometry": {"type": "Polygon", "coordinates": '
+        "[[[0, 0], [" + "9" * 400 + ", 0], [1, 1], [0, 0]]]}}]}",
+        '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": '
+        '{"role": "workspace"}, "geometry": {"type": "Polygon", "coordinates": '
+        "[[0, 0, 5, 5]]}}]}",
+    ],
+)
 def test_load_map_extreme_json(tmp_path, text):
     """A 5000-digit integer, a 400-digit coordinate, a ring that is a single position."""
     path = tmp_path / "extreme.geojson"

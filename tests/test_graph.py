@@ -10,14 +10,13 @@ from itertools import combinations
 import numpy as np
 import pytest
 import shapely
+from conftest import BUILTIN_MAPS, GRAPH_SEEDS
 from hypothesis import given
 from hypothesis import strategies as st
+from mapdocs import collection, feature, ring, two_basins
 
 from mpcgraph_lib import graph, maps
 from mpcgraph_lib.errors import ConfigError, MapError
-
-from conftest import BUILTIN_MAPS, GRAPH_SEEDS
-from mapdocs import collection, feature, ring, two_basins
 
 CASES = [(name, seed) for name in BUILTIN_MAPS for seed in GRAPH_SEEDS]
 
@@ -119,9 +118,14 @@ def test_edge_costs_follow_eq14(name, seed, built_graph):
         assert inter.covers(shapely.Point(*g.ref[k]))
 
 
-@given(st.lists(st.tuples(*(st.floats(-50, 50, allow_nan=False),) * 2, st.floats(0.1, 20), st.floats(0.1, 20)),
-                min_size=2, max_size=2),
-       st.floats(0, 10, allow_nan=False))
+@given(
+    st.lists(
+        st.tuples(*(st.floats(-50, 50, allow_nan=False),) * 2, st.floats(0.1, 20), st.floats(0.1, 20)),
+        min_size=2,
+        max_size=2,
+    ),
+    st.floats(0, 10, allow_nan=False),
+)
 def test_edge_cost_function_on_random_pairs(pair, gamma):
     (x0, y0, w0, h0), (x1, y1, w1, h1) = pair
     a = np.array([x0, y0, x0 + w0, y0 + h0])
@@ -144,15 +148,16 @@ def test_edge_cost_function_on_random_pairs(pair, gamma):
 def test_larger_gamma_raises_every_cost_by_gamma_over_area(name, seed, built_graph):
     m, g = built_graph(name, seed)
     g2 = graph.build_graph(m, graph.config_for_map(m, gamma=5.0), seed)
-    np.testing.assert_array_equal(g2.rects, g.rects)            # gamma does not touch sampling
+    np.testing.assert_array_equal(g2.rects, g.rects)  # gamma does not touch sampling
     np.testing.assert_array_equal(g2.edges, g.edges)
     o = g.overlap
     area = (o[:, 2] - o[:, 0]) * (o[:, 3] - o[:, 1])
     np.testing.assert_allclose(g2.cost - g.cost, (5.0 - g.params["gamma"]) / area, rtol=1e-9)
 
 
-rect_lists = st.lists(st.tuples(st.integers(0, 30), st.integers(0, 30), st.integers(0, 8), st.integers(0, 8)),
-                      min_size=0, max_size=40)
+rect_lists = st.lists(
+    st.tuples(st.integers(0, 30), st.integers(0, 30), st.integers(0, 8), st.integers(0, 8)), min_size=0, max_size=40
+)
 
 
 @given(rect_lists)
@@ -160,9 +165,12 @@ def test_overlap_pairs_matches_brute_force_integer(spec):
     """Integer rectangles (as the graph uses): many exact ties, touching edges and zero-width ones."""
     rects = np.array([[x, y, x + w, y + h] for x, y, w, h in spec], dtype=np.int64).reshape(-1, 4)
     pairs = graph.overlap_pairs(rects)
-    expect = sorted((i, j) for i, j in combinations(range(len(rects)), 2)
-                    if min(rects[i, 2], rects[j, 2]) > max(rects[i, 0], rects[j, 0])
-                    and min(rects[i, 3], rects[j, 3]) > max(rects[i, 1], rects[j, 1]))
+    expect = sorted(
+        (i, j)
+        for i, j in combinations(range(len(rects)), 2)
+        if min(rects[i, 2], rects[j, 2]) > max(rects[i, 0], rects[j, 0])
+        and min(rects[i, 3], rects[j, 3]) > max(rects[i, 1], rects[j, 1])
+    )
     assert pairs.shape == (len(expect), 2)
     assert [tuple(p) for p in pairs.tolist()] == expect
     # and the same as shapely's areas for the non-degenerate ones
@@ -170,8 +178,13 @@ def test_overlap_pairs_matches_brute_force_integer(spec):
         assert set(expect) == set(brute_force_overlaps(rects.astype(float)))
 
 
-@given(st.lists(st.tuples(*(st.floats(-10, 10, allow_nan=False),) * 2, st.floats(0.01, 6), st.floats(0.01, 6)),
-                min_size=0, max_size=30))
+@given(
+    st.lists(
+        st.tuples(*(st.floats(-10, 10, allow_nan=False),) * 2, st.floats(0.01, 6), st.floats(0.01, 6)),
+        min_size=0,
+        max_size=30,
+    )
+)
 def test_overlap_pairs_matches_shapely_float(spec):
     rects = np.array([[x, y, x + w, y + h] for x, y, w, h in spec], dtype=float).reshape(-1, 4)
     got = {tuple(p) for p in graph.overlap_pairs(rects).tolist()}
@@ -214,8 +227,20 @@ def test_required_failures_brute_force(pc, alpha):
     assert m_star == 1 or m_star - 1 < bound - 1e-9
 
 
-@pytest.mark.parametrize("pc,alpha", [(1.0, 0.9), (0.0, 0.9), (0.9, 0.0), (0.9, 1.0), (-0.1, 0.5), (0.5, 1.5),
-                                      (math.nan, 0.9), (0.9, math.nan), ("0.9", 0.9)])
+@pytest.mark.parametrize(
+    "pc,alpha",
+    [
+        (1.0, 0.9),
+        (0.0, 0.9),
+        (0.9, 0.0),
+        (0.9, 1.0),
+        (-0.1, 0.5),
+        (0.5, 1.5),
+        (math.nan, 0.9),
+        (0.9, math.nan),
+        ("0.9", 0.9),
+    ],
+)
 def test_required_failures_rejects_bad_probabilities(pc, alpha):
     with pytest.raises(ConfigError):
         graph.required_failures(pc, alpha)
@@ -248,7 +273,7 @@ def test_a_higher_confidence_asks_for_more_failures(builtin_map):
     assert hi.stopping["failures_in_a_row"] == 458
     # the same seed draws the same samples: the stricter rule only keeps sampling longer
     assert len(hi.rects) >= len(lo.rects)
-    np.testing.assert_array_equal(hi.rects[:len(lo.rects)], lo.rects)
+    np.testing.assert_array_equal(hi.rects[: len(lo.rects)], lo.rects)
     # so it covers at least as much free water (measured independently with shapely)
     cover = [shapely.union_all(boxes(g.rects)).area / m.free.area for g in (lo, hi)]
     assert cover[0] <= cover[1] <= 1 + 1e-9
@@ -318,11 +343,25 @@ def test_nodes_containing(built_graph):
         assert ids == set(np.flatnonzero(shapely.intersects(bx, shapely.Point(x, y))).tolist())
 
 
-@pytest.mark.parametrize("overrides", [dict(pc=1.0), dict(pc=0.0), dict(alpha=0.0), dict(alpha=1.0),
-                                       dict(delta=0.0), dict(delta=-1.0), dict(delta=math.nan),
-                                       dict(max_side=0.0), dict(gamma=-1.0), dict(clearance=-0.1),
-                                       dict(min_side_cells=2), dict(max_samples=0), dict(max_side_frac=0.0),
-                                       dict(no_such_setting=1)])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        dict(pc=1.0),
+        dict(pc=0.0),
+        dict(alpha=0.0),
+        dict(alpha=1.0),
+        dict(delta=0.0),
+        dict(delta=-1.0),
+        dict(delta=math.nan),
+        dict(max_side=0.0),
+        dict(gamma=-1.0),
+        dict(clearance=-0.1),
+        dict(min_side_cells=2),
+        dict(max_samples=0),
+        dict(max_side_frac=0.0),
+        dict(no_such_setting=1),
+    ],
+)
 def test_bad_config_values(overrides, builtin_map):
     m = builtin_map("four-obstacles")
     with pytest.raises(ConfigError):
@@ -366,14 +405,19 @@ def test_two_basins_graph_has_no_edge_across_the_wall():
 
 def corridor(width: float) -> maps.Map:
     """A 20 m x 12 m arena whose free water is a corridor 4 m <= y <= 4 m + width."""
-    return maps.map_from_geojson(collection(feature("workspace", [ring(0, 0, 20, 12)]),
-                                            feature("obstacle", [ring(-1, -1, 21, 4)]),
-                                            feature("obstacle", [ring(-1, 4 + width, 21, 13)])))
+    return maps.map_from_geojson(
+        collection(
+            feature("workspace", [ring(0, 0, 20, 12)]),
+            feature("obstacle", [ring(-1, -1, 21, 4)]),
+            feature("obstacle", [ring(-1, 4 + width, 21, 13)]),
+        )
+    )
 
 
 @contextmanager
 def time_limit(seconds: int):
     """Fail instead of hanging (SIGALRM; main thread on POSIX)."""
+
     def stop(signum, frame):
         raise TimeoutError(f"did not finish within {seconds} s")
 
@@ -391,7 +435,7 @@ def test_no_admissible_seed_square_is_an_error_not_a_hang():
     m = corridor(3.0)
     with time_limit(20), pytest.raises(MapError, match="seed square of 3 x 3 cells"):
         graph.build_graph(m, graph.config_for_map(m, delta=1.0, min_side_cells=3), 0)
-    g = graph.build_graph(m, graph.config_for_map(m, delta=1.0, min_side_cells=1), 0)   # one cell is fine
+    g = graph.build_graph(m, graph.config_for_map(m, delta=1.0, min_side_cells=1), 0)  # one cell is fine
     assert g.n_nodes >= 1
 
 

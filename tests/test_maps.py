@@ -8,14 +8,13 @@ import math
 import numpy as np
 import pytest
 import shapely
+from conftest import BUILTIN_MAPS
 from hypothesis import given
 from hypothesis import strategies as st
+from mapdocs import collection, feature, ring, two_basins, write_json
 
 from mpcgraph_lib import maps
 from mpcgraph_lib.errors import MapError
-
-from conftest import BUILTIN_MAPS
-from mapdocs import collection, feature, ring, two_basins, write_json
 
 WS = feature("workspace", [ring(0, 0, 10, 10)])
 
@@ -95,7 +94,7 @@ def test_self_intersecting_obstacle_is_repaired_with_a_warning():
     assert len(m.warnings) == 1 and "feature 1" in m.warnings[0] and "repaired" in m.warnings[0]
     assert "Self-intersection" in m.warnings[0]
     assert m.obstacles.is_valid
-    assert math.isclose(m.obstacles.area, 8.0)               # two triangles of 4 m^2
+    assert math.isclose(m.obstacles.area, 8.0)  # two triangles of 4 m^2
     assert bool(m.in_obstacle(2.5, 4.0)) and not bool(m.in_obstacle(4.0, 5.8))
 
 
@@ -110,32 +109,47 @@ BAD_DOCS = {
     "feature without role": (collection(WS, feature(None, [ring(1, 1, 2, 2)])), ["feature 1", "role", "None"]),
     "unknown role": (collection(WS, feature("island", [ring(1, 1, 2, 2)])), ["feature 1", "'island'"]),
     "two workspaces": (collection(WS, feature("workspace", [ring(0, 0, 5, 5)])), ["2 workspace"]),
-    "zero-area workspace (collinear)": (collection(feature("workspace", [[[0, 0], [5, 0], [10, 0], [0, 0]]])),
-                                        ["zero area"]),
+    "zero-area workspace (collinear)": (
+        collection(feature("workspace", [[[0, 0], [5, 0], [10, 0], [0, 0]]])),
+        ["zero area"],
+    ),
     "zero-area workspace (flat box)": (collection(feature("workspace", [ring(0, 0, 10, 0)])), ["zero area"]),
-    "self-intersecting workspace": (collection(feature("workspace", [[[0, 0], [10, 10], [10, 0], [0, 10], [0, 0]]])),
-                                    ["invalid workspace", "Self-intersection"]),
+    "self-intersecting workspace": (
+        collection(feature("workspace", [[[0, 0], [10, 10], [10, 0], [0, 10], [0, 0]]])),
+        ["invalid workspace", "Self-intersection"],
+    ),
     "unclosed ring": (collection(feature("workspace", [ring(0, 0, 10, 10)[:-1] + [[0, 1]]])), ["not closed"]),
     "ring too short": (collection(WS, feature("obstacle", [[[1, 1], [2, 2], [1, 1]]])), ["feature 1", "4 positions"]),
     "LineString": (collection(WS, feature("obstacle", [[1, 1], [2, 2]], "LineString")), ["LineString"]),
     "Point": (collection(WS, feature("obstacle", [1, 1], "Point")), ["'Point'"]),
-    "no geometry": (collection(WS, {"type": "Feature", "properties": {"role": "obstacle"}, "geometry": None}),
-                    ["feature 1", "None"]),
-    "MultiPolygon workspace": (collection(feature("workspace", [[ring(0, 0, 10, 10)]], "MultiPolygon")),
-                               ["single Polygon"]),
-    "NaN coordinate": (collection(feature("workspace", [[[0, 0], [10, 0], [10, math.nan], [0, 10], [0, 0]]])),
-                       ["nan", "not finite"]),
-    "infinite coordinate": (collection(WS, feature("obstacle", [[[1, 1], [math.inf, 1], [2, 2], [1, 1]]])),
-                            ["inf", "not finite"]),
+    "no geometry": (
+        collection(WS, {"type": "Feature", "properties": {"role": "obstacle"}, "geometry": None}),
+        ["feature 1", "None"],
+    ),
+    "MultiPolygon workspace": (
+        collection(feature("workspace", [[ring(0, 0, 10, 10)]], "MultiPolygon")),
+        ["single Polygon"],
+    ),
+    "NaN coordinate": (
+        collection(feature("workspace", [[[0, 0], [10, 0], [10, math.nan], [0, 10], [0, 0]]])),
+        ["nan", "not finite"],
+    ),
+    "infinite coordinate": (
+        collection(WS, feature("obstacle", [[[1, 1], [math.inf, 1], [2, 2], [1, 1]]])),
+        ["inf", "not finite"],
+    ),
     "absurd coordinate": (collection(feature("workspace", [ring(0, 0, 1e9, 10)])), ["1000000000.0", "beyond"]),
-    "string coordinate": (collection(feature("workspace", [[[0, 0], [10, "a"], [10, 10], [0, 10], [0, 0]]])),
-                          ["'a'"]),
-    "boolean coordinate": (collection(feature("workspace", [[[0, 0], [10, True], [10, 10], [0, 10], [0, 0]]])),
-                           ["True"]),
+    "string coordinate": (collection(feature("workspace", [[[0, 0], [10, "a"], [10, 10], [0, 10], [0, 0]]])), ["'a'"]),
+    "boolean coordinate": (
+        collection(feature("workspace", [[[0, 0], [10, True], [10, 10], [0, 10], [0, 0]]])),
+        ["True"],
+    ),
     "coordinates not arrays": (collection(feature("workspace", "0 0 10 10")), ["coordinates must be arrays"]),
     "obstacles cover everything": (collection(WS, feature("obstacle", [ring(-1, -1, 11, 11)])), ["no free water"]),
-    "obstacles cover everything (pieces)": (collection(WS, feature("obstacle", [ring(-1, -1, 5, 11)]),
-                                                       feature("obstacle", [ring(5, -1, 11, 11)])), ["no free water"]),
+    "obstacles cover everything (pieces)": (
+        collection(WS, feature("obstacle", [ring(-1, -1, 5, 11)]), feature("obstacle", [ring(5, -1, 11, 11)])),
+        ["no free water"],
+    ),
     "empty collection": (collection(), ["no workspace and no obstacles"]),
 }
 
@@ -206,8 +220,11 @@ def test_two_basins_map_has_two_free_components():
     assert math.isclose(m.free.area, 2 * 9 * 10)
 
 
-@given(st.lists(st.tuples(st.integers(0, 18), st.integers(0, 18), st.integers(1, 6), st.integers(1, 6)),
-                min_size=0, max_size=6))
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 18), st.integers(0, 18), st.integers(1, 6), st.integers(1, 6)), min_size=0, max_size=6
+    )
+)
 def test_free_area_is_workspace_minus_union_of_obstacles(boxes):
     """Property: area(free) = area(workspace) - area(union of obstacles within it), whatever the overlaps."""
     obst = [feature("obstacle", [ring(x, y, x + w, y + h)]) for x, y, w, h in boxes]

@@ -23,14 +23,13 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from processes import proc_stats
 from scipy.stats import norm
 
 from mpcgraph_lib import montecarlo, scenarios
 from mpcgraph_lib.cli import main
 from mpcgraph_lib.errors import ConfigError
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many, summarize, wilson_interval
-
-from processes import proc_stats
 
 _BASE = scenarios.get_scenario("fully-actuated")
 #: The brief's short scenario: the real one, 2 s long.
@@ -130,12 +129,12 @@ def own_listening_sockets() -> list[str]:
     for table_file in ("/proc/net/tcp", "/proc/net/tcp6"):
         for line in Path(table_file).read_text().splitlines()[1:]:
             f = line.split()
-            if f[3] == "0A" and f[9] in inodes:                   # 0A: LISTEN
+            if f[3] == "0A" and f[9] in inodes:  # 0A: LISTEN
                 found.append(f[1].split(":")[0])
     return found
 
 
-LOOPBACK = {"0100007F", "00000000000000000000000001000000"}      # 127.0.0.1, ::1
+LOOPBACK = {"0100007F", "00000000000000000000000001000000"}  # 127.0.0.1, ::1
 
 
 # the scheduler's HTTP endpoint binds 127.0.0.1:8787 even without a dashboard; two clusters at
@@ -145,8 +144,9 @@ def test_dask_local_cluster_gives_the_same_study(fast_study, tmp_path):
     """Through a real Dask cluster (the fast variant: what is tested is the Dask path, not the MPC)."""
     distributed = pytest.importorskip("dask.distributed", reason="dask[distributed] is an optional extra")
     out = tmp_path / "fast-dask"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         address = cluster.scheduler_address
         assert address.startswith("tcp://127.0.0.1:")
         listening = own_listening_sockets()
@@ -154,7 +154,7 @@ def test_dask_local_cluster_gives_the_same_study(fast_study, tmp_path):
     # nothing of the cluster listens beyond the loopback interface
     assert listening and set(listening) <= LOOPBACK, listening
     assert s["scheduler"] == address
-    assert s["workers"] == 2                       # the cluster's worker threads, not 1
+    assert s["workers"] == 2  # the cluster's worker threads, not 1
     assert_same_study(fast_study[0], out)
 
 
@@ -189,8 +189,13 @@ def test_dask_task_keys_tell_studies_apart(monkeypatch):
 
     monkeypatch.setattr(dd, "Client", FakeClient)
     monkeypatch.setattr(dd, "as_completed", iter)
-    studies = [StudyConfig(FAST, 1.0), StudyConfig(FAST, 1.0, snr_db=True), StudyConfig(FAST, 4.0),
-               StudyConfig(dataclasses.replace(FAST, t_max=3.0), 1.0), StudyConfig(SHORT, 1.0)]
+    studies = [
+        StudyConfig(FAST, 1.0),
+        StudyConfig(FAST, 1.0, snr_db=True),
+        StudyConfig(FAST, 4.0),
+        StudyConfig(dataclasses.replace(FAST, t_max=3.0), 1.0),
+        StudyConfig(SHORT, 1.0),
+    ]
     keys = []
     for cfg in studies:
         info: dict = {}
@@ -264,8 +269,9 @@ def test_a_complete_study_run_again_changes_nothing(fast_study, tmp_path):
     assert s["successes"] == fast_study[1]["successes"] and s["reasons"] == fast_study[1]["reasons"]
 
 
-@pytest.mark.parametrize("change", [{"snr": 4.0}, {"snr_db": True}, {"seed_base": 10},
-                                    {"scenario": dataclasses.replace(FAST, t_max=3.0)}])
+@pytest.mark.parametrize(
+    "change", [{"snr": 4.0}, {"snr_db": True}, {"seed_base": 10}, {"scenario": dataclasses.replace(FAST, t_max=3.0)}]
+)
 def test_other_settings_in_out_are_refused(fast_study, tmp_path, change):
     out = tmp_path / "other"
     shutil.copytree(fast_study[0], out)
@@ -324,8 +330,17 @@ def test_summary_json_fields(short_study):
 
 def test_summarize_counts_mixed_outcomes():
     reasons = ["goal"] * 7 + ["collision"] * 2 + ["timeout"]
-    rows = [{"seed": i, "success": int(r == "goal"), "reason": r, "recoveries": i % 3, "slack_steps": i % 2,
-             "solve_ms_median": 1.0 + i} for i, r in enumerate(reasons)]
+    rows = [
+        {
+            "seed": i,
+            "success": int(r == "goal"),
+            "reason": r,
+            "recoveries": i % 3,
+            "slack_steps": i % 2,
+            "solve_ms_median": 1.0 + i,
+        }
+        for i, r in enumerate(reasons)
+    ]
     s = summarize(rows, StudyConfig(FAST, snr=1.0), wall_s=1.5, workers=3, scheduler=None)
     assert (s["runs"], s["successes"], s["rate"]) == (10, 7, 0.7)
     assert s["reasons"] == {"goal": 7, "collision": 2, "timeout": 1}
@@ -348,9 +363,9 @@ def test_wilson_interval_matches_the_score_test(n, frac):
 
 @pytest.mark.parametrize("n", [1, 2, 10, 1000])
 def test_wilson_interval_edges(n):
-    z2 = Z95 ** 2
+    z2 = Z95**2
     lo, hi = wilson_interval(0, n)
-    assert lo == 0.0 and hi == pytest.approx(z2 / (n + z2))      # exactly 0: the rate is inside
+    assert lo == 0.0 and hi == pytest.approx(z2 / (n + z2))  # exactly 0: the rate is inside
     lo, hi = wilson_interval(n, n)
     assert lo == pytest.approx(n / (n + z2)) and hi == 1.0
 
@@ -367,24 +382,50 @@ def test_wilson_interval_rejects_impossible_counts(k, n):
 
 def test_read_results_keeps_only_complete_rows(tmp_path):
     f = tmp_path / "results.csv"
-    good = [montecarlo._format_row({"seed": s, "success": s % 2, "reason": "goal" if s % 2 else "timeout",
-                                    "sim_time_s": 1.5, "steps": 15, "recoveries": 0, "solve_ms_median": 2.25,
-                                    "outside_steps": 0, "mpc_failures": 0, "slack_steps": 0,
-                                    "max_abs_applied_N": 25.0}) for s in (4, 1, 3)]
+    good = [
+        montecarlo._format_row(
+            {
+                "seed": s,
+                "success": s % 2,
+                "reason": "goal" if s % 2 else "timeout",
+                "sim_time_s": 1.5,
+                "steps": 15,
+                "recoveries": 0,
+                "solve_ms_median": 2.25,
+                "outside_steps": 0,
+                "mpc_failures": 0,
+                "slack_steps": 0,
+                "max_abs_applied_N": 25.0,
+            }
+        )
+        for s in (4, 1, 3)
+    ]
     header = ",".join(COLUMNS) + "\n"
     f.write_text(header + good[0] + "garbage\n" + good[1] + "\n" + good[2][:-4])
-    assert [r["seed"] for r in read_results(f)] == [1, 4]          # sorted; torn seed 3 dropped
+    assert [r["seed"] for r in read_results(f)] == [1, 4]  # sorted; torn seed 3 dropped
     r = read_results(f)[0]
-    assert r == {"seed": 1, "success": 1, "reason": "goal", "sim_time_s": 1.5, "steps": 15, "recoveries": 0,
-                 "solve_ms_median": 2.25, "outside_steps": 0, "mpc_failures": 0, "slack_steps": 0,
-                 "max_abs_applied_N": 25.0}
-    f.write_text("".join(good))                                   # no header: still read
+    assert r == {
+        "seed": 1,
+        "success": 1,
+        "reason": "goal",
+        "sim_time_s": 1.5,
+        "steps": 15,
+        "recoveries": 0,
+        "solve_ms_median": 2.25,
+        "outside_steps": 0,
+        "mpc_failures": 0,
+        "slack_steps": 0,
+        "max_abs_applied_N": 25.0,
+    }
+    f.write_text("".join(good))  # no header: still read
     assert [r["seed"] for r in read_results(f)] == [1, 3, 4]
     assert read_results(tmp_path / "missing.csv") == []
 
 
-@pytest.mark.parametrize("kwargs", [{"runs": 0}, {"runs": -3}, {"runs": 2.0}, {"runs": True},
-                                    {"runs": 2, "workers": 0}, {"runs": 2, "workers": 1.5}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"runs": 0}, {"runs": -3}, {"runs": 2.0}, {"runs": True}, {"runs": 2, "workers": 0}, {"runs": 2, "workers": 1.5}],
+)
 def test_run_many_rejects_bad_counts_before_touching_out(tmp_path, kwargs):
     out = tmp_path / "never"
     kwargs = dict(kwargs)
@@ -401,11 +442,16 @@ def cli(argv: list[str]) -> int:
         return int(exc.code)
 
 
-@pytest.mark.parametrize("extra, needle", [(["--runs", "0"], "'0'"), (["--runs", "-2"], "'-2'"),
-                                           (["--runs", "3", "--workers", "0"], "'0'"),
-                                           (["--runs", "3", "--snr", "0"], "'0'"),
-                                           (["--runs", "3", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
-                                            "--scheduler")])
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--runs", "0"], "'0'"),
+        (["--runs", "-2"], "'-2'"),
+        (["--runs", "3", "--workers", "0"], "'0'"),
+        (["--runs", "3", "--snr", "0"], "'0'"),
+        (["--runs", "3", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
+    ],
+)
 def test_cli_montecarlo_bad_arguments_exit_2(capsys, tmp_path, extra, needle):
     out = tmp_path / "cli"
     code = cli(["montecarlo", "--scenario", "fully-actuated", "--out", str(out), "--quiet", *extra])

@@ -30,8 +30,11 @@ def test_iterated_rti_reaches_the_ipopt_optimum(name):
     pol = mission.policy
     run = simulate.run_mission(mission, t_max=3.0, record_predictions=False)
     cfg = mission.scenario.mpc
-    rti = NodeMPC(mission.vessel, dataclasses.replace(cfg, solver="rti", rti_iterations=30, rti_switch_iterations=30),
-                  mission.terminal)
+    rti = NodeMPC(
+        mission.vessel,
+        dataclasses.replace(cfg, solver="rti", rti_iterations=30, rti_switch_iterations=30),
+        mission.terminal,
+    )
     ipopt = NodeMPC(mission.vessel, dataclasses.replace(cfg, solver="ipopt"), mission.terminal)
     span = mission.vessel.bounds.F_max - mission.vessel.bounds.F_min
     for k, (x, node) in enumerate(zip(run.X[:-1], run.node)):
@@ -44,4 +47,4 @@ def test_iterated_rti_reaches_the_ipopt_optimum(name):
         if k > 0:
             assert np.max(np.abs(a.U - b.U)) <= 1e-3 * span, (k, np.max(np.abs(a.U - b.U)))
             assert np.max(np.abs(a.X - b.X)) <= 1e-4, (k, np.max(np.abs(a.X - b.X)))
-    assert rti.robust_qp_calls == 0 and rti.rescues == 0       # every fused step passed its residual check
+    assert rti.robust_qp_calls == 0 and rti.rescues == 0  # every fused step passed its residual check

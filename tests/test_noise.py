@@ -28,20 +28,29 @@ def draws(noise: ActuatorNoise, cmd: np.ndarray, n: int = DRAWS, seed: int = 1) 
     return np.array([noise.apply(cmd, rng) for _ in range(n)])
 
 
-@pytest.mark.parametrize("snr, snr_db, linear", [(1.0, False, 1.0), (4.0, False, 4.0), (4, False, 4.0),
-                                                 (6.0, True, 10 ** 0.6), (0.0, True, 1.0), (-3.0, True, 10 ** -0.3)])
+@pytest.mark.parametrize(
+    "snr, snr_db, linear",
+    [
+        (1.0, False, 1.0),
+        (4.0, False, 4.0),
+        (4, False, 4.0),
+        (6.0, True, 10**0.6),
+        (0.0, True, 1.0),
+        (-3.0, True, 10**-0.3),
+    ],
+)
 def test_noise_power_matches_the_snr(snr, snr_db, linear):
     noise = ActuatorNoise(snr, 25.0, snr_db=snr_db)
     assert noise.snr_linear == pytest.approx(linear)
     F = draws(noise, CMD)
     assert np.all(np.abs(F) < 25.0), "the statistics below assume no clipping"
     w = F - CMD
-    signal = float(np.mean(CMD ** 2))
+    signal = float(np.mean(CMD**2))
     sigma = math.sqrt(signal / linear)
     # measured noise power / measured signal power = 1 / SNR (sd of the estimate ~0.5 %)
-    assert np.mean(w ** 2) / signal == pytest.approx(1 / linear, rel=0.03)
+    assert np.mean(w**2) / signal == pytest.approx(1 / linear, rel=0.03)
     # the same power on every thruster (one sigma for the vector), zero mean
-    assert np.var(w, axis=0) == pytest.approx(np.full(4, sigma ** 2), rel=0.05)
+    assert np.var(w, axis=0) == pytest.approx(np.full(4, sigma**2), rel=0.05)
     assert np.all(np.abs(w.mean(axis=0)) < 0.04 * sigma)
     # uncorrelated across thrusters and white in time (sd of each coefficient ~0.007)
     rho = np.corrcoef(w.T)
@@ -50,7 +59,7 @@ def test_noise_power_matches_the_snr(snr, snr_db, linear):
     assert np.all(np.abs(lag1) < 0.04)
     # Gaussian: kurtosis 3 (sd ~0.035) and 68.3 % within one sigma
     z = w / sigma
-    assert np.mean(z ** 4) == pytest.approx(3.0, abs=0.15)
+    assert np.mean(z**4) == pytest.approx(3.0, abs=0.15)
     assert np.mean(np.abs(z) < 1) == pytest.approx(0.6827, abs=0.01)
 
 
@@ -69,7 +78,7 @@ def test_saturation_is_respected_for_large_commands(sat):
     noise = ActuatorNoise(1.0, sat)
     F = draws(noise, big, n=5000)
     assert np.all(np.abs(F) <= sat)
-    assert np.any(F == sat) and np.any(F == -sat)          # the limit is reached, not a soft squash
+    assert np.any(F == sat) and np.any(F == -sat)  # the limit is reached, not a soft squash
     # the same noise without the limit exceeds it often: the clipping is what keeps F inside
     wide = draws(ActuatorNoise(1.0, 1e9), big, n=5000)
     assert np.mean(np.abs(wide) > sat) > 0.3
@@ -104,8 +113,10 @@ SHORT = dataclasses.replace(scenarios.get_scenario("fully-actuated"), t_max=2.0)
 def runs():
     mission = simulate.prepare(SHORT)
     noise = ActuatorNoise(1.0, SHORT.saturation)
-    out = {key: simulate.run_mission(mission, seed=seed, noise=noise, record_predictions=False)
-           for key, seed in (("a", 7), ("a_again", 7), ("b", 8))}
+    out = {
+        key: simulate.run_mission(mission, seed=seed, noise=noise, record_predictions=False)
+        for key, seed in (("a", 7), ("a_again", 7), ("b", 8))
+    }
     out["nominal"] = simulate.run_mission(mission, record_predictions=False)
     return mission, noise, out
 
@@ -118,7 +129,7 @@ def test_noisy_run_respects_saturation_and_thrust_bounds(runs):
         assert run.steps == 20 and run.snr == 1.0
         assert np.all(np.isfinite(run.F_applied)) and np.all(np.abs(run.F_applied) <= SHORT.saturation)
         assert np.all((run.F_cmd >= b.F_min - 1e-6) & (run.F_cmd <= b.F_max + 1e-6))
-        assert np.mean(run.F_applied != run.F_cmd) > 0.9              # the noise is there
+        assert np.mean(run.F_applied != run.F_cmd) > 0.9  # the noise is there
 
 
 def test_noisy_run_applies_sat_of_command_plus_seeded_noise(runs):

@@ -8,12 +8,11 @@ import networkx as nx
 import numpy as np
 import pytest
 import shapely
+from conftest import GRAPH_SEEDS
+from mapdocs import two_basins
 
 from mpcgraph_lib import graph, maps, policy
 from mpcgraph_lib.errors import PlanningError
-
-from conftest import GRAPH_SEEDS
-from mapdocs import two_basins
 
 # start and goal of the paper's scenarios, plus one more pair per map
 MISSIONS = {
@@ -95,7 +94,7 @@ def test_next_node_lies_on_a_shortest_path(name, seed, start, goal, planned):
         assert G.has_edge(k, nxt), (k, nxt)
         w = G[k][nxt]["weight"]
         assert math.isclose(p.cost_to_go[k], w + p.cost_to_go[nxt], rel_tol=1e-9), k
-        assert p.cost_to_go[nxt] < p.cost_to_go[k]       # positive costs: strictly downhill, no cycles
+        assert p.cost_to_go[nxt] < p.cost_to_go[k]  # positive costs: strictly downhill, no cycles
 
 
 @pytest.mark.parametrize("name,seed,start,goal", CASES)

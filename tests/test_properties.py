@@ -14,12 +14,12 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import assume, given, strategies as st
+from hypothesis import assume, given
+from hypothesis import strategies as st
+from mapdocs import collection, feature, ring
 
 from mpcgraph_lib import graph, maps
 from mpcgraph_lib.errors import MapError
-
-from mapdocs import collection, feature, ring
 
 coord = st.floats(-10, 10, allow_nan=False).map(lambda v: round(v, 3))
 
@@ -47,7 +47,7 @@ def obstacle_ring(draw, ws):
     if kind == "convex":
         pts = draw(st.lists(st.tuples(px, py), min_size=3, max_size=8, unique=True))
         hull = shapely.MultiPoint(pts).convex_hull
-        if hull.geom_type != "Polygon":     # collinear points: fall back to a small box
+        if hull.geom_type != "Polygon":  # collinear points: fall back to a small box
             a, b = pts[0]
             return ring(a, b, a + 1, b + 1)
         return [list(c) for c in shapely.geometry.polygon.orient(hull, 1.0).exterior.coords]
@@ -82,11 +82,11 @@ def _valid_map_and_graph(doc, delta, max_side, seed):
     try:
         m = maps.map_from_geojson(doc)
     except MapError:
-        return None, None          # e.g. the obstacles cover the workspace: covered by the bad-map test
+        return None, None  # e.g. the obstacles cover the workspace: covered by the bad-map test
     try:
         g = graph.build_graph(m, graph.GraphConfig(delta=delta, max_side=max_side), seed)
     except MapError:
-        return m, None             # no free cell at this step: a MapError, as promised
+        return m, None  # no free cell at this step: a MapError, as promised
     return m, g
 
 
@@ -124,8 +124,7 @@ def test_graph_invariants_on_random_maps(data):
         k = lookup[(u, v)]
         cen = inter[k].centroid
         a = area[k]
-        want = (math.hypot(*(centres[u] - (cen.x, cen.y))) + math.hypot(*(centres[v] - (cen.x, cen.y)))
-                + gamma / a)
+        want = math.hypot(*(centres[u] - (cen.x, cen.y))) + math.hypot(*(centres[v] - (cen.x, cen.y))) + gamma / a
         assert math.isclose(c, want, rel_tol=1e-9, abs_tol=1e-9), (u, v, c, want)
         np.testing.assert_allclose(ref, (cen.x, cen.y), rtol=0, atol=1e-9)
     # the same seed gives the same graph
@@ -177,7 +176,7 @@ def _cover(doc, data):
     m = data.draw(st.floats(0, 2))
     if data.draw(st.booleans()):
         doc["features"].append(feature("obstacle", [ring(x0 - m, y0 - m, x1 + m, y1 + m)]))
-    else:                              # in two pieces that meet
+    else:  # in two pieces that meet
         xm = (x0 + x1) / 2
         doc["features"].append(feature("obstacle", [ring(x0 - m, y0 - m, xm, y1 + m)]))
         doc["features"].append(feature("obstacle", [ring(xm, y0 - m, x1 + m, y1 + m)]))
@@ -209,9 +208,15 @@ def _wrong_geometry(doc, data):
         f["geometry"]["type"] = kind
 
 
-MUTATIONS = {"bad number": _insert_bad_number, "ring not closed": _unclose, "role removed": _drop_role,
-             "obstacles cover the workspace": _cover, "zero-area workspace": _flatten_workspace,
-             "two workspaces": _second_workspace, "wrong geometry type": _wrong_geometry}
+MUTATIONS = {
+    "bad number": _insert_bad_number,
+    "ring not closed": _unclose,
+    "role removed": _drop_role,
+    "obstacles cover the workspace": _cover,
+    "zero-area workspace": _flatten_workspace,
+    "two workspaces": _second_workspace,
+    "wrong geometry type": _wrong_geometry,
+}
 
 
 @pytest.mark.parametrize("mutation", sorted(MUTATIONS))
@@ -223,7 +228,7 @@ def test_bad_random_map_raises_map_error(mutation, data):
     except MapError:
         assume(False)
     MUTATIONS[mutation](doc, data)
-    with pytest.raises(MapError) as info:          # ...after it, it is always a MapError
+    with pytest.raises(MapError) as info:  # ...after it, it is always a MapError
         maps.map_from_geojson(doc)
     assert "\n" not in str(info.value)
 
@@ -238,7 +243,8 @@ def test_nearly_collinear_workspace_is_zero_area():
 
 def test_obstacle_with_no_area_after_repair_is_refused():
     """make_valid repairs an obstacle only when area is left: a collapsed ring is refused."""
-    doc = collection(feature("workspace", [ring(0, 0, 10, 10)]),
-                     feature("obstacle", [[[1, 1], [3, 3], [5, 5], [1, 1]]]))
+    doc = collection(
+        feature("workspace", [ring(0, 0, 10, 10)]), feature("obstacle", [[[1, 1], [3, 3], [5, 5], [1, 1]]])
+    )
     with pytest.raises(MapError, match="feature 1: invalid obstacle polygon .* no area after repair"):
         maps.map_from_geojson(doc)

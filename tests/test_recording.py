@@ -37,12 +37,25 @@ def _rows(path, entity, component, timeline=None):
 def test_recording_has_the_entity_tree(recorded):
     mission, run, path = recorded
     paths = set(rr_chunk.RrdReader(str(path)).store().schema().entity_paths())
-    expected = {"/description", "/world/obstacles", "/world/graph/rects", "/world/graph/edges", "/world/route",
-                "/world/refs", "/world/goal", "/world/usv", "/world/usv/trail", "/world/mpc/prediction",
-                "/world/mpc/rect", "/plots/states/u", "/plots/states/r", "/plots/solver/solve_ms"}
+    expected = {
+        "/description",
+        "/world/obstacles",
+        "/world/graph/rects",
+        "/world/graph/edges",
+        "/world/route",
+        "/world/refs",
+        "/world/goal",
+        "/world/usv",
+        "/world/usv/trail",
+        "/world/mpc/prediction",
+        "/world/mpc/rect",
+        "/plots/states/u",
+        "/plots/states/r",
+        "/plots/solver/solve_ms",
+    }
     expected |= {f"/plots/inputs/{n}_{kind}" for n in mission.vessel.thruster_names for kind in ("cmd", "applied")}
     assert expected <= paths
-    assert not list(path.parent.glob(".*.tmp"))       # no temporary file left behind
+    assert not list(path.parent.glob(".*.tmp"))  # no temporary file left behind
 
 
 def test_recording_holds_every_step_of_the_inputs(recorded):

@@ -16,8 +16,16 @@ from mpcgraph_lib import reproduce
 
 #: Every file the notebooks write to ``S.figures``, by notebook.
 EXPECTED = {
-    "02_neighborhood_graph": ["fig02_node_generation.png", "fig03_edge_cost.png", "fig07a_graph.png", "fig07b_route.png",
-                              "fig09a_map.png", "fig09b_graph.png", "fig09c_route.png", "node_counts.png"],
+    "02_neighborhood_graph": [
+        "fig02_node_generation.png",
+        "fig03_edge_cost.png",
+        "fig07a_graph.png",
+        "fig07b_route.png",
+        "fig09a_map.png",
+        "fig09b_graph.png",
+        "fig09c_route.png",
+        "node_counts.png",
+    ],
     "03_terminal_ingredients": ["terminal_region.png", "terminal_decay.png"],
     "04_fully_actuated_nominal": ["fig07c_trajectory.png", "fig07d_forces.png", "fig07e_speeds.png"],
     "05_fully_actuated_monte_carlo": ["fig08a_mc_trajectories.png", "fig08b_noisy_vs_nominal.png", "fig08c_forces.png"],
@@ -48,7 +56,7 @@ def test_reproduce_fast_writes_every_figure(tmp_path, monkeypatch):
     figures, recordings = tmp_path / "figures", tmp_path / "recordings"
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(figures))
     monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(recordings))
-    monkeypatch.setenv("MPCGRAPH_FAST", "1")        # run_notebooks sets it; monkeypatch restores it afterwards
+    monkeypatch.setenv("MPCGRAPH_FAST", "1")  # run_notebooks sets it; monkeypatch restores it afterwards
     monkeypatch.setenv("MPLBACKEND", "Agg")
     before = {p: p.read_bytes() for p in reproduce.notebook_paths()}
 

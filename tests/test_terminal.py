@@ -47,10 +47,10 @@ def in_ellipsoid(P: np.ndarray, level: float, n: int, seed: int, boundary: bool)
     """``n`` points with x^T P x = level (boundary) or uniform in {x^T P x <= level}."""
     rng = np.random.default_rng(seed)
     z = rng.standard_normal((n, P.shape[0]))
-    z /= np.linalg.norm(z, axis=1, keepdims=True)                 # uniform on the unit sphere
+    z /= np.linalg.norm(z, axis=1, keepdims=True)  # uniform on the unit sphere
     if not boundary:
-        z *= rng.random((n, 1)) ** (1.0 / P.shape[0])             # uniform in the unit ball
-    L = np.linalg.cholesky(np.linalg.inv(P))                      # x = sqrt(level) L z: x^T P x = level |z|^2
+        z *= rng.random((n, 1)) ** (1.0 / P.shape[0])  # uniform in the unit ball
+    L = np.linalg.cholesky(np.linalg.inv(P))  # x = sqrt(level) L z: x^T P x = level |z|^2
     return np.sqrt(level) * z @ L.T
 
 
@@ -84,7 +84,7 @@ def test_closed_loop_is_hurwitz_and_kappa_admissible(ti):
     np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(ti.eig_AK), rtol=1e-9, atol=1e-12)
     lam_max = float(np.max(eig.real))
     assert lam_max < 0
-    assert 0 < ti.kappa < -lam_max                                  # eq. (9)
+    assert 0 < ti.kappa < -lam_max  # eq. (9)
 
 
 def test_K_is_the_lqr_gain(ti):
@@ -114,7 +114,7 @@ def test_alpha1_is_the_largest_such_level(ti, full):
     rows += [(np.eye(6)[3], min(-b.u_min, b.u_max)), (np.eye(6)[5], min(-b.r_min, b.r_max))]
     reach = []
     for c, lim in rows:
-        x_star = np.sqrt(ti.alpha_1) * Pinv @ c / np.sqrt(c @ Pinv @ c)   # argmax of c^T x on x^T P x = alpha_1
+        x_star = np.sqrt(ti.alpha_1) * Pinv @ c / np.sqrt(c @ Pinv @ c)  # argmax of c^T x on x^T P x = alpha_1
         assert np.isclose(x_star @ ti.P @ x_star, ti.alpha_1)
         reach.append(c @ x_star / lim)
     assert max(reach) == pytest.approx(1.0, rel=1e-9)
@@ -129,7 +129,7 @@ def chen_allgower_gap(vessel, ti, x: np.ndarray) -> np.ndarray:
     """x^T P phi(x) - kappa x^T P x with phi(x) = f(x, K x) - A_K x, evaluated here with CasADi."""
     f = vessels.casadi_dynamics(vessel).map(len(x))
     A_K = ti.A + ti.B @ ti.K
-    fx = np.array(f(x.T, ti.K @ x.T)).T                      # one column per point
+    fx = np.array(f(x.T, ti.K @ x.T)).T  # one column per point
     phi = fx - x @ A_K.T
     return np.einsum("ij,jk,ik->i", x, ti.P, phi) - ti.kappa * np.einsum("ij,jk,ik->i", x, ti.P, x)
 
@@ -142,22 +142,25 @@ def test_chen_allgower_condition_on_fresh_samples(ti, full):
     assert np.all(gap <= 0), float(gap.max())
     # and the library's own evaluation agrees with the independent one
     A_K = ti.A + ti.B @ ti.K
-    np.testing.assert_allclose(terminal.ca_condition(full, ti.K, A_K, ti.P, ti.kappa, x), gap,
-                               rtol=1e-9, atol=1e-12 * ti.alpha)
+    np.testing.assert_allclose(
+        terminal.ca_condition(full, ti.K, A_K, ti.P, ti.kappa, x), gap, rtol=1e-9, atol=1e-12 * ti.alpha
+    )
 
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_alpha_does_not_depend_on_the_sample(seed, ti, full):
     """A coarse sample with another seed finds the same terminal level: the local search, not the luck
     of the draw, decides where condition (12) first fails (it used to vary 0.06-0.12 with the seed)."""
-    coarse = terminal.terminal_ingredients(full, Q, 0.01 * np.eye(full.n_thrusters), n_directions=300,
-                                           n_shells=5, seed=seed)
+    coarse = terminal.terminal_ingredients(
+        full, Q, 0.01 * np.eye(full.n_thrusters), n_directions=300, n_shells=5, seed=seed
+    )
     np.testing.assert_array_equal(coarse.P, ti.P)
     assert coarse.alpha == pytest.approx(ti.alpha, rel=1e-2)
 
 
 def test_closed_loop_decays_inside_omega_alpha(ti, full):
     """Consequence of (8) and (12): V = x^T P x decreases along f(x, K x) from points of Omega_alpha."""
+
     def f(x, F):
         return vessels.state_derivative(full, x, F)
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BUILTIN_VESSELS
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -16,8 +17,6 @@ from mpcgraph_lib import terminal, vessels
 from mpcgraph_lib.cli import main
 from mpcgraph_lib.errors import VesselError
 from mpcgraph_lib.resources import data_dir
-
-from conftest import BUILTIN_VESSELS
 
 FULL = "fully-actuated"
 DIFF = "differential"
@@ -33,8 +32,9 @@ def finite(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 
 
-states = st.tuples(finite(-100, 100), finite(-100, 100), finite(-10, 10),
-                   finite(-3, 3), finite(-3, 3), finite(-3, 3)).map(np.array)
+states = st.tuples(
+    finite(-100, 100), finite(-100, 100), finite(-10, 10), finite(-3, 3), finite(-3, 3), finite(-3, 3)
+).map(np.array)
 
 
 def coriolis(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
@@ -59,8 +59,7 @@ def kinetic_energy(v: vessels.Vessel, x: np.ndarray) -> np.ndarray:
 def test_numpy_and_casadi_dynamics_agree(name, x, data, vessel, ca_dynamics):
     v = vessel(name)
     b = v.bounds
-    F = np.array(data.draw(st.lists(finite(2 * b.F_min, 2 * b.F_max), min_size=v.n_thrusters,
-                                    max_size=v.n_thrusters)))
+    F = np.array(data.draw(st.lists(finite(2 * b.F_min, 2 * b.F_max), min_size=v.n_thrusters, max_size=v.n_thrusters)))
     num = vessels.state_derivative(v, x, F)
     sym = np.array(ca_dynamics[name](x, F)).ravel()
     assert num.shape == (6,)
@@ -128,12 +127,20 @@ def test_linearisation_matches_finite_differences(name, vessel):
     v = vessel(name)
     A, B = terminal.linearize(v)
     assert A.shape == (6, 6) and B.shape == (6, v.n_thrusters)
-    h = 1e-7                       # |v| v terms have a central-difference error of O(h) at rest
+    h = 1e-7  # |v| v terms have a central-difference error of O(h) at rest
     x0, F0 = np.zeros(6), np.zeros(v.n_thrusters)
-    A_fd = np.column_stack([(vessels.state_derivative(v, x0 + h * e, F0) - vessels.state_derivative(v, x0 - h * e, F0))
-                            / (2 * h) for e in np.eye(6)])
-    B_fd = np.column_stack([(vessels.state_derivative(v, x0, F0 + h * e) - vessels.state_derivative(v, x0, F0 - h * e))
-                            / (2 * h) for e in np.eye(v.n_thrusters)])
+    A_fd = np.column_stack(
+        [
+            (vessels.state_derivative(v, x0 + h * e, F0) - vessels.state_derivative(v, x0 - h * e, F0)) / (2 * h)
+            for e in np.eye(6)
+        ]
+    )
+    B_fd = np.column_stack(
+        [
+            (vessels.state_derivative(v, x0, F0 + h * e) - vessels.state_derivative(v, x0, F0 - h * e)) / (2 * h)
+            for e in np.eye(v.n_thrusters)
+        ]
+    )
     np.testing.assert_allclose(A, A_fd, atol=1e-6)
     np.testing.assert_allclose(B, B_fd, atol=1e-6)
 
@@ -166,7 +173,7 @@ def test_pbh_test_on_textbook_systems():
     B3 = np.vstack([B, [[0.0]]])
     assert not terminal.is_stabilizable(A3, B3)
     A3s = A3.copy()
-    A3s[2, 2] = -1.0                                   # the unactuated mode is stable
+    A3s[2, 2] = -1.0  # the unactuated mode is stable
     assert not terminal.is_controllable(A3s, B3)
     assert terminal.is_stabilizable(A3s, B3)
     assert any(abs(lam + 1.0) < 1e-12 for lam in terminal.pbh_uncontrollable_modes(A3s, B3))
@@ -207,8 +214,7 @@ def with_diagonal_linear_damping(v: vessels.Vessel) -> vessels.Vessel:
     return replace(v, linear_damping={**v.linear_damping, "Y_r": 0.0, "N_v": 0.0})
 
 
-@given(nu0=st.tuples(finite(-1.5, 1.5), finite(-1.0, 1.0), finite(-1.0, 1.0)).map(np.array),
-       psi0=finite(-3.2, 3.2))
+@given(nu0=st.tuples(finite(-1.5, 1.5), finite(-1.0, 1.0), finite(-1.0, 1.0)).map(np.array), psi0=finite(-3.2, 3.2))
 def test_free_decay_energy_non_increasing_with_dissipative_damping(nu0, psi0, vessel):
     """With a dissipative D(nu) (positive definite symmetric part) the unforced energy never grows."""
     v = with_diagonal_linear_damping(vessel(FULL))
@@ -263,13 +269,23 @@ def test_vessel_show_json_has_the_design_fields(name, vessel, capsys):
     x, F = rng.uniform(-1, 1, 6), rng.uniform(-5, 5, m)
     nu = x[3:]
     Mj = np.array(doc["M"])
-    M_added = np.array([[-doc["added_mass"]["X_udot"], 0, 0],
-                        [0, -doc["added_mass"]["Y_vdot"], -doc["added_mass"]["Y_rdot"]],
-                        [0, -doc["added_mass"]["N_vdot"], -doc["added_mass"]["N_rdot"]]])
-    np.testing.assert_allclose(Mj - M_added, [[doc["mass"], 0, 0], [0, doc["mass"], doc["mass"] * doc["x_g"]],
-                                              [0, doc["mass"] * doc["x_g"], doc["I_z"]]])
-    rhs = (np.array(doc["T"]) @ F - coriolis(Mj, nu) @ nu - np.array(doc["D_linear"]) @ nu
-           - np.array(doc["D_quadratic"]) * np.abs(nu) * nu)
+    M_added = np.array(
+        [
+            [-doc["added_mass"]["X_udot"], 0, 0],
+            [0, -doc["added_mass"]["Y_vdot"], -doc["added_mass"]["Y_rdot"]],
+            [0, -doc["added_mass"]["N_vdot"], -doc["added_mass"]["N_rdot"]],
+        ]
+    )
+    np.testing.assert_allclose(
+        Mj - M_added,
+        [[doc["mass"], 0, 0], [0, doc["mass"], doc["mass"] * doc["x_g"]], [0, doc["mass"] * doc["x_g"], doc["I_z"]]],
+    )
+    rhs = (
+        np.array(doc["T"]) @ F
+        - coriolis(Mj, nu) @ nu
+        - np.array(doc["D_linear"]) @ nu
+        - np.array(doc["D_quadratic"]) * np.abs(nu) * nu
+    )
     np.testing.assert_allclose(np.linalg.solve(Mj, rhs), vessels.state_derivative(v, x, F)[3:], rtol=1e-10)
 
 
@@ -325,21 +341,31 @@ BAD_FILES = {
     "negative mass": (edit(BASE_TEXT, "rigid_body", "m", '{ value = -23.8, unit = "kg" }'), ["mass", "-23.8"]),
     "zero mass": (edit(BASE_TEXT, "rigid_body", "m", '{ value = 0.0, unit = "kg" }'), ["mass", "0.0"]),
     "negative inertia": (edit(BASE_TEXT, "rigid_body", "I_z", '{ value = -1.76, unit = "kg m^2" }'), ["I_z", "-1.76"]),
-    "M not positive definite": (edit(BASE_TEXT, "added_mass", "X_udot", '{ value = 100.0, unit = "kg" }'),
-                                ["positive definite", "-76.2"]),
+    "M not positive definite": (
+        edit(BASE_TEXT, "added_mass", "X_udot", '{ value = 100.0, unit = "kg" }'),
+        ["positive definite", "-76.2"],
+    ),
     "M not symmetric": (edit(BASE_TEXT, "added_mass", "Y_rdot", '{ value = -0.5, unit = "kg m" }'), ["symmetric"]),
-    "bounds min > max": (edit(BASE_TEXT, "bounds", "u_min", '{ value = 2.0, unit = "m/s" }'), ["u_min", "2.0", "u_max"]),
+    "bounds min > max": (
+        edit(BASE_TEXT, "bounds", "u_min", '{ value = 2.0, unit = "m/s" }'),
+        ["u_min", "2.0", "u_max"],
+    ),
     "bounds exclude rest": (edit(BASE_TEXT, "bounds", "F_min", '{ value = 1.0, unit = "N" }'), ["contain 0"]),
-    "damping of the wrong sign": (edit(BASE_TEXT, "quadratic_damping", "Y_vv", '{ value = 36.0, unit = "kg/m" }'),
-                                  ["dissipative"]),
-    "thruster matrix wrong shape": (edit(BASE_TEXT, "thrusters", "T",
-                                         '{ value = [[1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0]], unit = "1; 1; m" }'),
-                                    ["thrusters.T", "(2, 4)"]),
-    "ragged thruster matrix": (edit(BASE_TEXT, "thrusters", "T",
-                                    '{ value = [[1.0, 1.0], [0.0], [0.1, 0.2]], unit = "1; 1; m" }'), ["thrusters.T"]),
+    "damping of the wrong sign": (
+        edit(BASE_TEXT, "quadratic_damping", "Y_vv", '{ value = 36.0, unit = "kg/m" }'),
+        ["dissipative"],
+    ),
+    "thruster matrix wrong shape": (
+        edit(BASE_TEXT, "thrusters", "T", '{ value = [[1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0]], unit = "1; 1; m" }'),
+        ["thrusters.T", "(2, 4)"],
+    ),
+    "ragged thruster matrix": (
+        edit(BASE_TEXT, "thrusters", "T", '{ value = [[1.0, 1.0], [0.0], [0.1, 0.2]], unit = "1; 1; m" }'),
+        ["thrusters.T"],
+    ),
     "thruster names mismatch": (edit(BASE_TEXT, "thrusters", "names", '["F1", "F2"]'), ["thrusters.names", "4"]),
     "malformed TOML": (BASE_TEXT.replace("[rigid_body]", "[rigid_body", 1), ["not valid TOML"]),
-    "no name": (re.sub(r'^name = .*$', "", BASE_TEXT, count=1, flags=re.M), ["name"]),
+    "no name": (re.sub(r"^name = .*$", "", BASE_TEXT, count=1, flags=re.M), ["name"]),
 }
 
 
