@@ -28,6 +28,9 @@ from .maps import Map
 
 __all__ = ["Policy", "plan", "GOAL_AREA_RATIO"]
 
+#: Two reference points closer than this (m) coincide: their transition has no direction.
+_SAME_POINT = 1e-9
+
 #: Mean route-node area divided by the goal-square area (paper Sec. V.A.1: "~24 times smaller").
 GOAL_AREA_RATIO = 24.0
 
@@ -56,7 +59,9 @@ class Policy:
         point for the goal node (nan where unreachable).
     heading : (n+1,) ndarray
         Target-frame heading of every node in rad (world frame, from the x axis): towards the
-        next reference point; for the goal node, the heading of the route's last transition.
+        next reference point.  Where the two references coincide (a goal square inside the last
+        route node) and for the goal node: the heading of the route's last transition that had
+        a direction (the arrival direction).
     route : list of int
         Node ids from the start node to the goal node.
     goal_side : float
@@ -238,7 +243,7 @@ def plan(
             body = [i for i in route if i != graph.n_nodes]
             if body:
                 side = math.sqrt(np.mean(graph.areas()[body]) / GOAL_AREA_RATIO)
-    ref, heading = _targets(rects, nxt, goal, route)
+    ref, heading = _targets(rects, nxt, start, goal, route)
     return Policy(
         rects=rects,
         goal=goal,
@@ -252,8 +257,18 @@ def plan(
     )
 
 
-def _targets(rects: np.ndarray, nxt: np.ndarray, goal: np.ndarray, route: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Reference point and target-frame heading of every node (nan where unreachable)."""
+def _targets(
+    rects: np.ndarray, nxt: np.ndarray, start: np.ndarray, goal: np.ndarray, route: list[int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Reference point and target-frame heading of every node (nan where unreachable).
+
+    A node's heading points from its reference to the next node's reference.  Where the two
+    coincide (the goal square inside the last route node makes that node's reference the goal
+    point) and at the goal node, the heading is that of the last transition before it that had a
+    direction: along the route for the route's nodes (the arrival direction at the goal); for a
+    node off the route, the direction from its rectangle's centre to its reference (the way a
+    vessel knocked into it travels), else the goal node's heading.
+    """
     n1 = len(rects)
     gid = n1 - 1
     ref = np.full((n1, 2), np.nan)
@@ -266,13 +281,25 @@ def _targets(rects: np.ndarray, nxt: np.ndarray, goal: np.ndarray, route: list[i
     heading = np.full(n1, np.nan)
     d = ref[nxt[ids]] - ref[ids]
     heading[ids] = np.arctan2(d[:, 1], d[:, 0])
-    # the goal node keeps the direction of arrival along the route
-    if len(route) >= 2:
-        heading[gid] = heading[route[-2]]
-    else:
-        heading[gid] = 0.0
-    # a node whose ref coincides with the next one (degenerate) inherits the next heading
-    same = ids[np.linalg.norm(d, axis=1) < 1e-12]
-    for i in same:
-        heading[i] = heading[nxt[i]] if nxt[i] != i else heading[gid]
+    degenerate = np.zeros(n1, dtype=bool)
+    degenerate[ids] = np.hypot(d[:, 0], d[:, 1]) <= _SAME_POINT
+    degenerate[gid] = True
+
+    def direction(a: np.ndarray, b: np.ndarray) -> float | None:
+        return math.atan2(b[1] - a[1], b[0] - a[0]) if math.hypot(*(b - a)) > _SAME_POINT else None
+
+    # along the route: carry the last heading that had a direction (before the first one: from
+    # the start point to the start node's reference, the way the vessel sets off)
+    centre = (rects[:, :2] + rects[:, 2:]) / 2
+    last = direction(start, ref[route[0]])
+    on_route = set(route)
+    for k in route:
+        if degenerate[k]:
+            heading[k] = last if last is not None else 0.0
+        else:
+            last = float(heading[k])
+    for k in np.flatnonzero(degenerate):
+        if k not in on_route:
+            own = direction(centre[k], ref[k])
+            heading[k] = own if own is not None else heading[gid]
     return ref, heading

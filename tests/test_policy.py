@@ -135,6 +135,19 @@ def test_refs_are_overlap_centres_inside_both_rectangles(name, seed, start, goal
     assert refs.shape == (len(p.route), 2) and heads.shape == (len(p.route),)
 
 
+def arrival_heading(p: policy.Policy) -> float:
+    """Direction of the route's last step between two distinct reference points (rad)."""
+    refs = [p.start, *p.ref[p.route]]
+    for a, b in zip(refs[-2::-1], refs[:0:-1]):
+        if np.linalg.norm(b - a) > 1e-9:
+            return math.atan2(b[1] - a[1], b[0] - a[0])
+    raise AssertionError("the route never moves")
+
+
+def same_angle(a: float, b: float) -> bool:
+    return abs((a - b + math.pi) % (2 * math.pi) - math.pi) < 1e-9
+
+
 @pytest.mark.parametrize("name,seed,start,goal", CASES)
 def test_headings_point_to_the_next_reference(name, seed, start, goal, planned):
     m, g, p = planned(name, seed, start, goal)
@@ -142,7 +155,77 @@ def test_headings_point_to_the_next_reference(name, seed, start, goal, planned):
         d = p.ref[p.next_node[k]] - p.ref[k]
         if np.linalg.norm(d) > 1e-9:
             assert math.isclose(p.heading[k], math.atan2(d[1], d[0]), abs_tol=1e-12)
-    assert math.isclose(p.heading[p.goal_id], p.heading[p.route[-2]])
+        else:  # coinciding references: the arrival direction, never the atan2(0, 0) = 0 of no step
+            assert same_angle(p.heading[k], arrival_heading(p))
+    assert same_angle(p.heading[p.goal_id], arrival_heading(p))
+    assert np.all(np.isfinite(p.heading[np.isfinite(p.cost_to_go)]))
+
+
+def test_the_arena_goal_square_lies_inside_the_last_route_node(planned):
+    """The case of the goal-heading bug: the last route node's reference is the goal point."""
+    for seed in GRAPH_SEEDS:
+        m, g, p = planned("four-obstacles", seed, (3.0, 3.0), (37.0, 37.0))
+        last, gr = p.rects[p.route[-2]], p.rects[p.goal_id]
+        assert last[0] <= gr[0] and last[1] <= gr[1] and gr[2] <= last[2] and gr[3] <= last[3]
+        np.testing.assert_array_equal(p.ref[p.route[-2]], p.goal)
+        # the arrival direction (on these seeds not east: the old rule gave atan2(0, 0) = 0)
+        assert same_angle(p.heading[p.goal_id], arrival_heading(p))
+        assert not same_angle(p.heading[p.goal_id], 0.0)
+        assert p.heading[p.route[-2]] == p.heading[p.goal_id]
+
+
+def rects_graph(rects) -> graph.NeighborhoodGraph:
+    """A graph made of given rectangles (m), with eq. (14) edges (gamma = 1 m^3)."""
+    rects = np.asarray(rects, dtype=float)
+    pairs = graph.overlap_pairs(rects)
+    cost, overlap, ref = graph.edge_cost(rects[pairs[:, 0]], rects[pairs[:, 1]], 1.0)
+    return graph.NeighborhoodGraph(
+        rects=rects,
+        cells=np.zeros((len(rects), 4), dtype=np.int64),
+        edges=pairs,
+        cost=cost,
+        overlap=overlap,
+        ref=ref,
+        grid={},
+        params={"gamma": 1.0},
+        stopping={},
+    )
+
+
+def rotate(points: np.ndarray, quarter_turns: int) -> np.ndarray:
+    c, s = round(math.cos(quarter_turns * math.pi / 2)), round(math.sin(quarter_turns * math.pi / 2))
+    return points @ np.array([[c, s], [-s, c]])
+
+
+@pytest.mark.parametrize("turns", [0, 1, 2, 3])
+def test_goal_inside_the_last_node_keeps_the_arrival_heading(turns):
+    # an L-shaped corridor: east along A, then north along B to a goal inside B, rotated by
+    # quarter turns (rectangles stay axis-aligned), so that the arrival heading is north, west,
+    # south or east
+    corners = np.array([[[0, 0], [10, 2]], [[8, 0], [10, 10]]], dtype=float)
+    c = rotate(corners.reshape(-1, 2), turns).reshape(2, 2, 2)
+    rects = np.column_stack([c.min(axis=1), c.max(axis=1)])
+    start, goal = rotate(np.array([[1.0, 1.0], [9.0, 9.0]]), turns)
+    p = policy.plan(rects_graph(rects), start, goal, goal_side=0.5)
+    assert p.route == [0, 1, p.goal_id]
+    north = math.pi / 2 + turns * math.pi / 2
+    assert same_angle(p.heading[0], north)  # towards B's reference, the goal point
+    assert same_angle(p.heading[1], north) and same_angle(p.heading[p.goal_id], north)
+
+
+def test_goal_inside_the_start_node_heads_from_the_start():
+    p = policy.plan(rects_graph([[0, 0, 10, 10]]), (1.0, 1.0), (1.0, 9.0), goal_side=0.5)
+    assert p.route == [0, p.goal_id]
+    assert same_angle(p.heading[0], math.pi / 2) and same_angle(p.heading[p.goal_id], math.pi / 2)
+
+
+def test_a_node_off_the_route_whose_reference_is_the_goal_heads_from_its_centre():
+    # C overlaps the goal square's node B around the goal; the route comes from A
+    rects = [[0, 0, 10, 2], [8, 0, 10, 10], [8, 8, 20, 10]]
+    p = policy.plan(rects_graph(rects), (1.0, 1.0), (9.0, 9.0), goal_side=0.5)
+    assert 2 not in p.route
+    np.testing.assert_allclose(p.ref[2], (9.0, 9.0))  # C ∩ goal square is the goal square
+    assert same_angle(p.heading[2], math.pi)  # C's centre (14, 9) lies east of the goal
 
 
 @pytest.mark.parametrize("name,seed,start,goal", CASES)
