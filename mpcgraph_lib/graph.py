@@ -31,18 +31,30 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-import shapely
 
+from .cellgrid import CellGrid, expand_along, grow_square, rasterise
 from .errors import ConfigError, MapError
 from .maps import Map
 
 __all__ = [
     "GraphConfig",
     "NeighborhoodGraph",
+    "GraphGrid",
+    "GraphParams",
+    "StoppingStats",
+    "ReadByKey",
+    "GridReady",
+    "Sample",
+    "SeedSquare",
+    "Expansion",
+    "Stopped",
+    "GenerationStep",
+    "node_generation",
     "build_graph",
     "config_for_map",
     "required_failures",
@@ -148,11 +160,11 @@ class NeighborhoodGraph:
         Overlap rectangles ``[xmin, ymin, xmax, ymax]`` in m.
     ref : (E, 2) ndarray
         Overlap centres (reference points) in m.
-    grid : dict
-        ``x0, y0, dx, dy, nx, ny``: grid origin and cell sides in m, cell counts.
-    params : dict
+    grid : GraphGrid
+        Grid origin and cell sides in m, cell counts.
+    params : GraphParams
         The :class:`GraphConfig` used, the resolved ``delta`` and ``max_side``, and the seed.
-    stopping : dict
+    stopping : StoppingStats
         ``m_required, samples, redraws, failures_in_a_row, stopped_by, wall_s``.
     map_name : str
         Name of the map it was built on.
@@ -164,9 +176,9 @@ class NeighborhoodGraph:
     cost: np.ndarray
     overlap: np.ndarray
     ref: np.ndarray
-    grid: dict[str, float]
-    params: dict[str, Any]
-    stopping: dict[str, Any]
+    grid: GraphGrid
+    params: GraphParams
+    stopping: StoppingStats
     map_name: str = ""
     _adj: list[list[int]] | None = field(default=None, repr=False, compare=False)
 
@@ -218,9 +230,9 @@ class NeighborhoodGraph:
                 }
                 for (u, v), w, o, p in zip(self.edges, self.cost, self.overlap, self.ref)
             ],
-            "params": self.params,
-            "grid": self.grid,
-            "stopping": self.stopping,
+            "params": self.params.to_dict(),
+            "grid": self.grid.to_dict(),
+            "stopping": self.stopping.to_dict(),
         }
 
     def to_networkx(self) -> Any:
@@ -316,71 +328,366 @@ def overlap_pairs(rects: np.ndarray) -> np.ndarray:
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
-def _rasterise(m: Map, nx: int, ny: int, x0: float, y0: float, dx: float, dy: float, clearance: float) -> np.ndarray:
-    """Blocked-cell grid (nx, ny): True where the closed cell leaves the workspace or meets an obstacle."""
-    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    boxes = shapely.box(x0 + ii * dx, y0 + jj * dy, x0 + (ii + 1) * dx, y0 + (jj + 1) * dy)
-    obst = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
-    blocked = ~shapely.covered_by(boxes, m.workspace)
-    if not obst.is_empty:
-        shapely.prepare(obst)
-        blocked |= shapely.intersects(obst, boxes)
-    return blocked
+class ReadByKey:
+    """Dict-style reading (``obj["name"]``, ``obj.get("name")``) of a small result record."""
+
+    def __getitem__(self, key: str) -> Any:
+        if key.startswith("_"):
+            raise KeyError(key)
+        try:
+            return getattr(self, key)
+        except AttributeError:
+            raise KeyError(key) from None
+
+    def get(self, key: str, default: Any = None) -> Any:
+        """The value of ``key``, or ``default`` when there is no such field.
+
+        Parameters
+        ----------
+        key : str
+            Field name.
+        default : object, optional
+            Returned for an unknown name.
+
+        Returns
+        -------
+        object
+        """
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+    def to_dict(self) -> dict[str, Any]:
+        """The record as a JSON-ready dictionary (the ``graph.json`` section)."""
+        return asdict(self)  # type: ignore[call-overload]
 
 
-class _Grid:
-    """Blocked cells with a summed-area table for O(1) emptiness tests of cell ranges."""
+@dataclass(frozen=True)
+class GraphGrid(ReadByKey):
+    """The cell grid the nodes live on (``graph.json`` ``grid``).
 
-    def __init__(self, blocked: np.ndarray) -> None:
-        self.blocked = blocked
-        self.nx, self.ny = blocked.shape
-        sat = np.zeros((self.nx + 1, self.ny + 1), dtype=np.int64)
-        sat[1:, 1:] = np.cumsum(np.cumsum(blocked, axis=0), axis=1)
-        self.sat = sat
+    Attributes
+    ----------
+    x0, y0 : float
+        World position of the grid's lower-left corner in m.
+    dx, dy : float
+        Cell sides in m.
+    nx, ny : int
+        Cell counts along x and y.
+    """
 
-    def free(self, i0: int, j0: int, i1: int, j1: int) -> bool:
-        """Whether the half-open cell range [i0, i1) x [j0, j1) is inside the grid and unblocked."""
-        if i0 < 0 or j0 < 0 or i1 > self.nx or j1 > self.ny:
-            return False
-        s = self.sat
-        return s[i1, j1] - s[i0, j1] - s[i1, j0] + s[i0, j0] == 0
+    x0: float
+    y0: float
+    dx: float
+    dy: float
+    nx: int
+    ny: int
 
-    def any_free_square(self, h: int) -> bool:
-        """Whether some square of (2h+1) x (2h+1) cells lies inside the grid with no blocked cell."""
-        w = 2 * h + 1
-        if w > self.nx or w > self.ny:
-            return False
-        s = self.sat
-        return bool(np.any(s[w:, w:] - s[:-w, w:] - s[w:, :-w] + s[:-w, :-w] == 0))
+    def rect(self, c: tuple[int, int, int, int]) -> np.ndarray:
+        """A cell range ``(i0, j0, i1, j1)`` as a rectangle ``[xmin, ymin, xmax, ymax]`` in m.
 
+        Parameters
+        ----------
+        c : tuple of int
+            Half-open cell range.
 
-def _grow_square(g: _Grid, i: int, j: int, h0: int, hmax: int) -> tuple[int, int, int, int] | None:
-    """Square of half-width h (cells) around cell (i, j), grown while free (Fig. 2b)."""
-    if not g.free(i - h0, j - h0, i + h0 + 1, j + h0 + 1):
-        return None
-    h = h0
-    while h < hmax and g.free(i - h - 1, j - h - 1, i + h + 2, j + h + 2):
-        h += 1
-    return (i - h, j - h, i + h + 1, j + h + 1)
+        Returns
+        -------
+        (4,) ndarray
+        """
+        return np.array(
+            [self.x0 + c[0] * self.dx, self.y0 + c[1] * self.dy, self.x0 + c[2] * self.dx, self.y0 + c[3] * self.dy]
+        )
 
 
-def _expand(
-    g: _Grid, c: tuple[int, int, int, int], first_axis: int, max_x: int, max_y: int
-) -> tuple[int, int, int, int]:
-    """Expand a rectangle side by side in one-cell steps along direction 1, then 2 (Fig. 2c)."""
-    i0, j0, i1, j1 = c
-    for axis in (first_axis, 1 - first_axis):
-        if axis == 0:
-            while i1 - i0 < max_x and g.free(i0 - 1, j0, i0, j1):
-                i0 -= 1
-            while i1 - i0 < max_x and g.free(i1, j0, i1 + 1, j1):
-                i1 += 1
-        else:
-            while j1 - j0 < max_y and g.free(i0, j0 - 1, i1, j0):
-                j0 -= 1
-            while j1 - j0 < max_y and g.free(i0, j1, i1, j1 + 1):
-                j1 += 1
-    return i0, j0, i1, j1
+@dataclass(frozen=True)
+class GraphParams(ReadByKey):
+    """The settings a graph was built with (``graph.json`` ``params``).
+
+    Reading by key also finds the :class:`GraphConfig` fields (``params["gamma"]``).
+
+    Attributes
+    ----------
+    config : GraphConfig
+        The settings given.
+    seed : int
+        Seed of the sampler.
+    delta_resolved : float
+        Grid cell side (expansion step) in m.
+    max_side_resolved : float
+        Longest node side in m.
+    """
+
+    config: GraphConfig
+    seed: int
+    delta_resolved: float
+    max_side_resolved: float
+
+    def __getitem__(self, key: str) -> Any:
+        if key in GraphConfig.__dataclass_fields__:
+            return getattr(self.config, key)
+        return super().__getitem__(key)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The flat ``graph.json`` ``params`` object: the config fields, then the resolved values."""
+        d = asdict(self.config)
+        d.update(
+            {"seed": self.seed, "delta_resolved": self.delta_resolved, "max_side_resolved": self.max_side_resolved}
+        )
+        return d
+
+
+@dataclass(frozen=True)
+class StoppingStats(ReadByKey):
+    """How sampling ended (``graph.json`` ``stopping``).
+
+    Attributes
+    ----------
+    m_required : int
+        Run of failures that stops sampling, eq. (13).
+    samples : int
+        Counted samples (free water).
+    redraws : int
+        Samples redrawn (in an obstacle, outside, or where no seed square fits).
+    failures_in_a_row : int
+        The final run of failures.
+    stopped_by : str
+        ``"coverage"`` (eq. 13 met) or ``"max_samples"``.
+    wall_s : float
+        Wall time of the sampling in s.
+    """
+
+    m_required: int
+    samples: int
+    redraws: int
+    failures_in_a_row: int
+    stopped_by: str
+    wall_s: float
+
+
+@dataclass(frozen=True)
+class GridReady:
+    """First step of node generation: the grid is laid over the map.
+
+    Attributes
+    ----------
+    grid : GraphGrid
+        Origin, cell sides (m) and cell counts.
+    cells : CellGrid
+        Blocked cells and their summed-area table.
+    delta : float
+        Expansion step in m.
+    max_side : float
+        Longest node side in m.
+    """
+
+    grid: GraphGrid
+    cells: CellGrid
+    delta: float
+    max_side: float
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One uniform sample q_rand and what became of it.
+
+    Attributes
+    ----------
+    point : tuple of float
+        q_rand ``(x, y)`` in m (world frame).
+    cell : tuple of int
+        The grid cell ``(i, j)`` it falls in.
+    outcome : str
+        ``"redraw"`` (obstacle or outside; not counted), ``"no_seed"`` (no admissible seed
+        square; not counted), ``"failure"`` (inside an existing node) or ``"success"``.
+    samples : int
+        Counted samples so far, this one included.
+    failures_in_a_row : int
+        The current run of failures.
+    """
+
+    point: tuple[float, float]
+    cell: tuple[int, int]
+    outcome: str
+    samples: int
+    failures_in_a_row: int
+
+
+@dataclass(frozen=True)
+class SeedSquare:
+    """The square node grown around a successful sample (Fig. 2b).
+
+    Attributes
+    ----------
+    node : int
+        Id the node will have.
+    cells : tuple of int
+        Half-open cell range ``(i0, j0, i1, j1)``.
+    rect : (4,) ndarray
+        ``[xmin, ymin, xmax, ymax]`` in m.
+    """
+
+    node: int
+    cells: tuple[int, int, int, int]
+    rect: np.ndarray
+
+
+@dataclass(frozen=True)
+class Expansion:
+    """The node after its expansion along one direction (Fig. 2c).
+
+    Attributes
+    ----------
+    node : int
+        Node id.
+    direction : int
+        1 or 2, in the order of the paper's Fig. 2(c).
+    axis : int
+        0: along x, 1: along y.
+    cells : tuple of int
+        Half-open cell range after this expansion.
+    rect : (4,) ndarray
+        ``[xmin, ymin, xmax, ymax]`` in m after this expansion.
+    """
+
+    node: int
+    direction: int
+    axis: int
+    cells: tuple[int, int, int, int]
+    rect: np.ndarray
+
+
+@dataclass(frozen=True)
+class Stopped:
+    """Last step of node generation: the stopping statistics.
+
+    Attributes
+    ----------
+    stopping : StoppingStats
+    """
+
+    stopping: StoppingStats
+
+
+GenerationStep = GridReady | Sample | SeedSquare | Expansion | Stopped
+
+
+def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
+    """The grid of a map for the settings, with the checks that sampling can ever stop."""
+    xmin, ymin, xmax, ymax = m.bounds
+    W, H = xmax - xmin, ymax - ymin
+    delta = cfg.delta if cfg.delta is not None else 0.01 * max(W, H)
+    nx, ny = max(1, round(W / delta)), max(1, round(H / delta))
+    if nx * ny > 25_000_000:
+        raise ConfigError(f"delta = {delta!r} m gives {nx} x {ny} cells; choose a coarser expansion step")
+    dx, dy = W / nx, H / ny
+    max_side = cfg.max_side if cfg.max_side is not None else cfg.max_side_frac * max(W, H)
+    cg = CellGrid(rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))
+    if cg.blocked.all():
+        raise MapError(f"map {m.name!r}: no free cell at expansion step {delta:g} m (passages narrower than a cell?)")
+    if not cg.any_free_square(cfg.min_side_cells // 2):  # no node could ever be seeded: sampling would never stop
+        raise MapError(
+            f"map {m.name!r}: no obstacle-free seed square of {cfg.min_side_cells} x "
+            f"{cfg.min_side_cells} cells ({cfg.min_side_cells * dx:g} m) fits at expansion step {delta:g} m"
+        )
+    return GridReady(GraphGrid(xmin, ymin, dx, dy, nx, ny), cg, delta, max_side)
+
+
+def _check_seed(seed: Any) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def node_generation(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Iterator[GenerationStep]:
+    """The steps of the paper's node generation (Sec. III.A, Fig. 2, eq. 13), one by one.
+
+    Yields a :class:`GridReady` first, then for every draw a :class:`Sample`; a successful
+    sample is followed by its :class:`SeedSquare` and two :class:`Expansion` steps
+    (directions 1 and 2; the node is the rectangle of the second).  The last step is
+    :class:`Stopped`.  :func:`build_graph` consumes exactly this sequence, so the nodes
+    yielded are the nodes of ``build_graph(m, config, seed)``, in order.
+
+    Parameters
+    ----------
+    m : Map
+        The map (workspace and obstacles in m).
+    config : GraphConfig, optional
+        Sampling, expansion and stopping settings (default :class:`GraphConfig`).
+    seed : int, optional
+        Seed of the sampler.
+
+    Yields
+    ------
+    GridReady, Sample, SeedSquare, Expansion or Stopped
+
+    Raises
+    ------
+    ConfigError
+        Invalid settings or seed.
+    MapError
+        No free cell, or no admissible seed square anywhere.
+    """
+    cfg = config or GraphConfig()
+    cfg.validate()
+    seed = _check_seed(seed)
+    t_start = time.perf_counter()
+    ready = _lay_grid(m, cfg)
+    yield ready
+    gg, grid = ready.grid, ready.cells
+    nx, ny = gg.nx, gg.ny
+    max_cells = (max(1, int(ready.max_side / gg.dx + 1e-9)), max(1, int(ready.max_side / gg.dy + 1e-9)))
+    h0 = cfg.min_side_cells // 2
+    hmax = max(h0, (min(max_cells) - 1) // 2)
+    W, H = nx * gg.dx, ny * gg.dy
+    covered = np.zeros((nx, ny), dtype=bool)
+    m_req = required_failures(cfg.pc, cfg.alpha)
+    rng = np.random.default_rng(seed)
+    n_nodes = fails = samples = redraws = 0
+    stopped_by = "coverage"
+    batch = 4096
+    while fails < m_req:
+        if samples >= cfg.max_samples:
+            stopped_by = "max_samples"
+            break
+        u = rng.random((batch, 2))
+        ci = np.minimum((u[:, 0] * nx).astype(np.int64), nx - 1)
+        cj = np.minimum((u[:, 1] * ny).astype(np.int64), ny - 1)
+        axes = rng.integers(0, 2, size=batch)
+        for k in range(batch):
+            i, j = int(ci[k]), int(cj[k])
+            q = (gg.x0 + float(u[k, 0]) * W, gg.y0 + float(u[k, 1]) * H)
+            if grid.blocked[i, j]:
+                redraws += 1  # in an obstacle or outside: redrawn, not counted
+                yield Sample(q, (i, j), "redraw", samples, fails)
+                continue
+            samples += 1
+            if covered[i, j]:
+                fails += 1  # inside an existing node: a failure
+                yield Sample(q, (i, j), "failure", samples, fails)
+                if fails >= m_req or samples >= cfg.max_samples:
+                    break
+                continue
+            sq = grow_square(grid, i, j, h0, hmax)
+            if sq is None:  # no admissible seed square here
+                redraws += 1
+                samples -= 1
+                yield Sample(q, (i, j), "no_seed", samples, fails)
+                continue
+            fails = 0  # a success resets the run of failures
+            yield Sample(q, (i, j), "success", samples, fails)
+            yield SeedSquare(n_nodes, sq, gg.rect(sq))
+            c = sq
+            first = int(axes[k])
+            for direction, axis in ((1, first), (2, 1 - first)):
+                c = expand_along(grid, c, axis, max_cells[axis])
+                yield Expansion(n_nodes, direction, axis, c, gg.rect(c))
+            n_nodes += 1
+            covered[c[0] : c[2], c[1] : c[3]] = True
+            if samples >= cfg.max_samples:
+                break
+    yield Stopped(StoppingStats(m_req, samples, redraws, fails, stopped_by, time.perf_counter() - t_start))
 
 
 def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> NeighborhoodGraph:
@@ -404,84 +711,30 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
     ------
     ConfigError
         Invalid settings or seed.
+    MapError
+        No free cell, or no admissible seed square anywhere.
     """
     cfg = config or GraphConfig()
-    cfg.validate()
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
-    t_start = time.perf_counter()
-    xmin, ymin, xmax, ymax = m.bounds
-    W, H = xmax - xmin, ymax - ymin
-    delta = cfg.delta if cfg.delta is not None else 0.01 * max(W, H)
-    nx, ny = max(1, round(W / delta)), max(1, round(H / delta))
-    if nx * ny > 25_000_000:
-        raise ConfigError(f"delta = {delta!r} m gives {nx} x {ny} cells; choose a coarser expansion step")
-    dx, dy = W / nx, H / ny
-    max_side = cfg.max_side if cfg.max_side is not None else cfg.max_side_frac * max(W, H)
-    max_x, max_y = max(1, int(max_side / dx + 1e-9)), max(1, int(max_side / dy + 1e-9))
-    grid = _Grid(_rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))
-    if grid.blocked.all():
-        raise MapError(f"map {m.name!r}: no free cell at expansion step {delta:g} m (passages narrower than a cell?)")
-    h0 = cfg.min_side_cells // 2
-    if not grid.any_free_square(h0):  # no node could ever be seeded: sampling would never stop
-        raise MapError(
-            f"map {m.name!r}: no obstacle-free seed square of {cfg.min_side_cells} x "
-            f"{cfg.min_side_cells} cells ({cfg.min_side_cells * dx:g} m) fits at expansion step {delta:g} m"
-        )
-    hmax = max(h0, (min(max_x, max_y) - 1) // 2)
-    covered = np.zeros((nx, ny), dtype=bool)
-    m_req = required_failures(cfg.pc, cfg.alpha)
-    rng = np.random.default_rng(int(seed))
     cells: list[tuple[int, int, int, int]] = []
-    fails = samples = redraws = 0
-    stopped_by = "coverage"
-    batch = 4096
-    while fails < m_req:
-        if samples >= cfg.max_samples:
-            stopped_by = "max_samples"
-            break
-        u = rng.random((batch, 2))
-        ci = np.minimum((u[:, 0] * nx).astype(np.int64), nx - 1)
-        cj = np.minimum((u[:, 1] * ny).astype(np.int64), ny - 1)
-        axes = rng.integers(0, 2, size=batch)
-        for k in range(batch):
-            i, j = int(ci[k]), int(cj[k])
-            if grid.blocked[i, j]:
-                redraws += 1  # in an obstacle or outside: redrawn, not counted
-                continue
-            samples += 1
-            if covered[i, j]:
-                fails += 1  # inside an existing node: a failure
-                if fails >= m_req or samples >= cfg.max_samples:
-                    break
-                continue
-            sq = _grow_square(grid, i, j, h0, hmax)
-            if sq is None:  # no admissible seed square here
-                redraws += 1
-                samples -= 1
-                continue
-            fails = 0  # a success resets the run of failures
-            c = _expand(grid, sq, int(axes[k]), max_x, max_y)
-            cells.append(c)
-            covered[c[0] : c[2], c[1] : c[3]] = True
-            if samples >= cfg.max_samples:
-                break
+    for step in node_generation(m, cfg, seed):
+        if isinstance(step, GridReady):
+            ready = step
+        elif isinstance(step, Expansion) and step.direction == 2:
+            cells.append(step.cells)
+        elif isinstance(step, Stopped):
+            stopping = step.stopping
+    gg = ready.grid
     cell_arr = np.array(cells, dtype=np.int64).reshape(-1, 4)
     rects = np.column_stack(
-        [xmin + cell_arr[:, 0] * dx, ymin + cell_arr[:, 1] * dy, xmin + cell_arr[:, 2] * dx, ymin + cell_arr[:, 3] * dy]
+        [
+            gg.x0 + cell_arr[:, 0] * gg.dx,
+            gg.y0 + cell_arr[:, 1] * gg.dy,
+            gg.x0 + cell_arr[:, 2] * gg.dx,
+            gg.y0 + cell_arr[:, 3] * gg.dy,
+        ]
     ).astype(float)
     pairs = overlap_pairs(cell_arr)
     edges, cost, overlap, ref = _edge_data(rects, pairs, cfg.gamma)
-    params = asdict(cfg)
-    params.update({"seed": int(seed), "delta_resolved": delta, "max_side_resolved": max_side})
-    stopping = {
-        "m_required": m_req,
-        "samples": samples,
-        "redraws": redraws,
-        "failures_in_a_row": fails,
-        "stopped_by": stopped_by,
-        "wall_s": time.perf_counter() - t_start,
-    }
     return NeighborhoodGraph(
         rects=rects,
         cells=cell_arr,
@@ -489,8 +742,8 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
         cost=cost,
         overlap=overlap,
         ref=ref,
-        grid={"x0": xmin, "y0": ymin, "dx": dx, "dy": dy, "nx": nx, "ny": ny},
-        params=params,
+        grid=gg,
+        params=GraphParams(cfg, int(seed), ready.delta, ready.max_side),
         stopping=stopping,
         map_name=m.name,
     )
@@ -569,3 +822,15 @@ def _edge_data(rects: np.ndarray, pairs: np.ndarray, gamma: float) -> tuple[np.n
         return pairs, np.zeros(0), np.zeros((0, 4)), np.zeros((0, 2))
     cost, o, ref = edge_cost(rects[pairs[:, 0]], rects[pairs[:, 1]], gamma)
     return pairs, cost, o, ref
+
+
+# Names used by ``plotting.node_generation_steps`` until Fig. 2 is drawn from node_generation().
+_Grid = CellGrid
+_rasterise = rasterise
+_grow_square = grow_square
+
+
+def _expand(g: CellGrid, c: tuple[int, int, int, int], first_axis: int, max_x: int, max_y: int) -> tuple[int, ...]:
+    for axis in (first_axis, 1 - first_axis):
+        c = expand_along(g, c, axis, (max_x, max_y)[axis])
+    return c

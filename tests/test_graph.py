@@ -448,3 +448,60 @@ def test_min_side_cells_bounds_the_node_sides_from_below():
     assert np.all(cells[:, 2] - cells[:, 0] >= 3) and np.all(cells[:, 3] - cells[:, 1] >= 3)
     bx = boxes(g.rects)
     assert not np.any(shapely.intersects(bx, m.obstacles))
+
+
+# ---------------------------------------------------------------------------------------
+# the node-generation steps
+
+
+@pytest.mark.parametrize("name", BUILTIN_MAPS)
+def test_node_generation_steps_are_the_graph(name, built_graph):
+    """The public generator yields the graph's own nodes, in order, and its stopping statistics."""
+    m, g = built_graph(name, GRAPH_SEEDS[0])
+    steps = list(graph.node_generation(m, graph.config_for_map(m), GRAPH_SEEDS[0]))
+    assert isinstance(steps[0], graph.GridReady) and isinstance(steps[-1], graph.Stopped)
+    assert steps[0].grid == g.grid
+    nodes = [s for s in steps if isinstance(s, graph.Expansion) and s.direction == 2]
+    np.testing.assert_array_equal(np.array([s.cells for s in nodes]), g.cells)
+    np.testing.assert_array_equal(np.array([s.rect for s in nodes]), g.rects)
+    samples = [s for s in steps if isinstance(s, graph.Sample)]
+    outcome = [s.outcome for s in samples]
+    stop = steps[-1].stopping
+    assert outcome.count("success") == g.n_nodes
+    assert outcome.count("success") + outcome.count("failure") == stop.samples == g.stopping.samples
+    assert outcome.count("redraw") + outcome.count("no_seed") == stop.redraws
+    assert samples[-1].failures_in_a_row == stop.failures_in_a_row == stop.m_required
+    for k, s in enumerate(steps):  # every success: its seed square, then directions 1 and 2 on other axes
+        if isinstance(s, graph.Sample) and s.outcome == "success":
+            sq, e1, e2 = steps[k + 1 : k + 4]
+            assert isinstance(sq, graph.SeedSquare) and (e1.direction, e2.direction) == (1, 2)
+            assert e1.node == e2.node == sq.node and e1.axis != e2.axis
+            i, j = s.cell
+            assert sq.cells[0] <= i < sq.cells[2] and sq.cells[1] <= j < sq.cells[3]
+            assert sq.cells[2] - sq.cells[0] == sq.cells[3] - sq.cells[1]  # a square (in cells)
+            inside = [a <= b for a, b in zip(e1.cells[:2], sq.cells[:2])] + [
+                a >= b for a, b in zip(e1.cells[2:], sq.cells[2:])
+            ]
+            assert all(inside)
+            x, y = s.point
+            assert sq.rect[0] <= x <= sq.rect[2] and sq.rect[1] <= y <= sq.rect[3]
+
+
+def test_graph_records_read_as_fields_and_by_key(built_graph):
+    _, g = built_graph("four-obstacles", GRAPH_SEEDS[0])
+    assert g.params["gamma"] == g.params.config.gamma
+    assert g.params["max_side_resolved"] == g.params.max_side_resolved
+    assert g.stopping["samples"] == g.stopping.samples and g.grid["dx"] == g.grid.dx
+    assert g.params.get("no such setting", 7) == 7
+    with pytest.raises(KeyError):
+        g.stopping["no such field"]
+    doc = g.to_dict()
+    assert doc["params"]["seed"] == GRAPH_SEEDS[0] and doc["params"]["pc"] == g.params.config.pc
+    assert doc["grid"] == {
+        "x0": g.grid.x0,
+        "y0": g.grid.y0,
+        "dx": g.grid.dx,
+        "dy": g.grid.dy,
+        "nx": g.grid.nx,
+        "ny": g.grid.ny,
+    }

@@ -1,0 +1,168 @@
+"""Free water as a grid of square-ish cells, and rectangles grown on it (paper Fig. 2b-c).
+
+The graph's rectangles are unions of grid cells.  A cell is *blocked* when its closed
+square leaves the workspace or meets an obstacle (after an optional clearance), so a
+rectangle made of unblocked cells is obstacle-free by construction.  A summed-area table
+makes the emptiness test of any cell range O(1), which is what the seed square and the
+side-by-side expansion of a node need.
+
+Cell ranges are half-open integer tuples ``(i0, j0, i1, j1)``: cells ``i0 <= i < i1``
+along x and ``j0 <= j < j1`` along y.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+from .maps import Map
+
+__all__ = ["CellGrid", "rasterise", "grow_square", "expand_along"]
+
+Cells = tuple[int, int, int, int]
+
+
+def rasterise(
+    m: Map, nx: int, ny: int, x0: float, y0: float, dx: float, dy: float, clearance: float = 0.0
+) -> np.ndarray:
+    """Blocked cells of a grid laid over a map.
+
+    Parameters
+    ----------
+    m : Map
+        The map (workspace and obstacles in m).
+    nx, ny : int
+        Number of cells along x and y.
+    x0, y0 : float
+        World position of the grid's lower-left corner in m.
+    dx, dy : float
+        Cell sides in m.
+    clearance : float, optional
+        Obstacles are inflated by this distance in m first.
+
+    Returns
+    -------
+    (nx, ny) bool ndarray
+        True where the closed cell leaves the workspace or meets an (inflated) obstacle.
+    """
+    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    boxes = shapely.box(x0 + ii * dx, y0 + jj * dy, x0 + (ii + 1) * dx, y0 + (jj + 1) * dy)
+    obst = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
+    blocked = ~shapely.covered_by(boxes, m.workspace)
+    if not obst.is_empty:
+        shapely.prepare(obst)
+        blocked |= shapely.intersects(obst, boxes)
+    return blocked
+
+
+class CellGrid:
+    """Blocked cells with a summed-area table for O(1) emptiness tests of cell ranges.
+
+    Parameters
+    ----------
+    blocked : (nx, ny) bool ndarray
+        True for cells no rectangle may contain.
+    """
+
+    def __init__(self, blocked: np.ndarray) -> None:
+        self.blocked = blocked
+        self.nx, self.ny = blocked.shape
+        sat = np.zeros((self.nx + 1, self.ny + 1), dtype=np.int64)
+        sat[1:, 1:] = np.cumsum(np.cumsum(blocked, axis=0), axis=1)
+        self.sat = sat
+
+    def free(self, i0: int, j0: int, i1: int, j1: int) -> bool:
+        """Whether the half-open cell range [i0, i1) x [j0, j1) is inside the grid and unblocked.
+
+        Parameters
+        ----------
+        i0, j0, i1, j1 : int
+            The cell range (cells).
+
+        Returns
+        -------
+        bool
+        """
+        if i0 < 0 or j0 < 0 or i1 > self.nx or j1 > self.ny:
+            return False
+        s = self.sat
+        return s[i1, j1] - s[i0, j1] - s[i1, j0] + s[i0, j0] == 0
+
+    def any_free_square(self, h: int) -> bool:
+        """Whether some square of (2h+1) x (2h+1) cells lies inside the grid with no blocked cell.
+
+        Parameters
+        ----------
+        h : int
+            Half-width of the square in cells.
+
+        Returns
+        -------
+        bool
+        """
+        w = 2 * h + 1
+        if w > self.nx or w > self.ny:
+            return False
+        s = self.sat
+        return bool(np.any(s[w:, w:] - s[:-w, w:] - s[w:, :-w] + s[:-w, :-w] == 0))
+
+
+def grow_square(g: CellGrid, i: int, j: int, h0: int, hmax: int) -> Cells | None:
+    """The seed square around a cell, grown symmetrically while it stays free (Fig. 2b).
+
+    Parameters
+    ----------
+    g : CellGrid
+        The grid.
+    i, j : int
+        The sampled cell.
+    h0 : int
+        Half-width of the smallest admissible square in cells.
+    hmax : int
+        Half-width at which growth stops, in cells.
+
+    Returns
+    -------
+    tuple of int or None
+        The square as a cell range ``(i - h, j - h, i + h + 1, j + h + 1)``; ``None`` if even
+        the smallest square meets a blocked cell.
+    """
+    if not g.free(i - h0, j - h0, i + h0 + 1, j + h0 + 1):
+        return None
+    h = h0
+    while h < hmax and g.free(i - h - 1, j - h - 1, i + h + 2, j + h + 2):
+        h += 1
+    return (i - h, j - h, i + h + 1, j + h + 1)
+
+
+def expand_along(g: CellGrid, c: Cells, axis: int, max_cells: int) -> Cells:
+    """Expand a rectangle along one axis in one-cell steps while it stays free (Fig. 2c).
+
+    Parameters
+    ----------
+    g : CellGrid
+        The grid.
+    c : tuple of int
+        The rectangle as a cell range.
+    axis : {0, 1}
+        0: move the sides at x_min and x_max; 1: those at y_min and y_max.
+    max_cells : int
+        Longest side along that axis in cells.
+
+    Returns
+    -------
+    tuple of int
+        The expanded cell range.
+    """
+    i0, j0, i1, j1 = c
+    if axis == 0:
+        while i1 - i0 < max_cells and g.free(i0 - 1, j0, i0, j1):
+            i0 -= 1
+        while i1 - i0 < max_cells and g.free(i1, j0, i1 + 1, j1):
+            i1 += 1
+    else:
+        while j1 - j0 < max_cells and g.free(i0, j0 - 1, i1, j0):
+            j0 -= 1
+        while j1 - j0 < max_cells and g.free(i0, j1, i1, j1 + 1):
+            j1 += 1
+    return i0, j0, i1, j1
