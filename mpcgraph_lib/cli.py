@@ -67,6 +67,16 @@ _nonneg_int = _bounded(int, lambda v: v >= 0, "a non-negative integer")
 _pos_int = _bounded(int, lambda v: v > 0, "a positive integer")
 _prob = _bounded(float, lambda v: 0 < v < 1, "a number in (0, 1)")
 _pos_float = _bounded(float, lambda v: math.isfinite(v) and v > 0, "a positive finite number")
+_nonneg_float = _bounded(float, lambda v: math.isfinite(v) and v >= 0, "a non-negative finite number")
+
+
+def _numbers(n: int, names: str) -> Callable[[str], tuple[float, ...]]:
+    """An argparse type: ``n`` finite numbers separated by commas (``names`` says which)."""
+    return _bounded(
+        lambda text: tuple(float(p) for p in text.split(",")),
+        lambda vals: len(vals) == n and all(math.isfinite(v) for v in vals),
+        f"{names} ({n} numbers)",
+    )
 
 
 def _print_json(doc: Any) -> None:
@@ -104,6 +114,21 @@ def _cmd_maps(args: argparse.Namespace) -> int:
             f"{name:16s} {x1 - x0:g} m x {y1 - y0:g} m, {len(m.obstacles.geoms)} obstacles, "
             f"free water {m.free.area:.0f} m^2"
         )
+    return 0
+
+
+def _cmd_map_import(args: argparse.Namespace) -> int:
+    from .outputs import write_text_atomic
+    from .shoreline import import_shoreline, parse_scale
+
+    out = _check_out_file(args.out, args.force)
+    scale = parse_scale(args.scale)
+    defaults = {k: v for k, v in (("delta", args.delta), ("max_side", args.max_side)) if v is not None}
+    name = args.name or out.name.removesuffix(".geojson").removesuffix(".json")
+    result = import_shoreline(args.bbox, scale, args.simplify, name=name, graph_defaults=defaults, centre=args.centre)
+    write_text_atomic(out, result.to_geojson_text())
+    print(result.summary())
+    print(f"wrote {out}")
     return 0
 
 
@@ -333,6 +358,26 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("maps", help="list the built-in maps")
     sp.set_defaults(func=_cmd_maps)
 
+    sp = sub.add_parser("map", help="make maps")
+    msub = sp.add_subparsers(dest="mcmd", required=True, parser_class=_Parser, metavar="import")
+    mi = msub.add_parser("import", help="build a map of a coastline from the GSHHG shoreline (extra 'maps')")
+    mi.add_argument(
+        "--bbox", type=_numbers(4, "LON_MIN,LAT_MIN,LON_MAX,LAT_MAX"), required=True, help="box in degrees (WGS84)"
+    )
+    mi.add_argument("--scale", default="1:50", help="model scale 1:N (default 1:50)")
+    mi.add_argument("--out", required=True, help="output GeoJSON file")
+    mi.add_argument(
+        "--centre", type=_numbers(2, "LON,LAT"), default=None, help="projection centre LON,LAT (default: the box's)"
+    )
+    mi.add_argument(
+        "--simplify", type=_nonneg_float, default=10.0, help="simplification tolerance in real metres (default 10)"
+    )
+    mi.add_argument("--name", default=None, help="map name (default: the file name)")
+    mi.add_argument("--delta", type=_pos_float, default=None, help="graph_defaults: expansion step in model m")
+    mi.add_argument("--max-side", type=_pos_float, default=None, help="graph_defaults: largest node side in model m")
+    mi.add_argument("--force", action="store_true", help="overwrite an existing --out file")
+    mi.set_defaults(func=_cmd_map_import)
+
     sp = sub.add_parser("vessel", help="vessel models")
     vsub = sp.add_subparsers(dest="vcmd", required=True, parser_class=_Parser, metavar="show")
     vs = vsub.add_parser("show", help="print a vessel's parameters")
@@ -400,7 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-_POINT_OPTIONS = ("--start", "--goal")
+_POINT_OPTIONS = ("--start", "--goal", "--bbox", "--centre")
 _SOLVER_HELP = (
     "NMPC solver: rti (default: one Gauss-Newton SQP step per sample, QP by HPIPM) or ipopt "
     "(the full NLP to convergence, about 5-8 times slower); written into summary.json"

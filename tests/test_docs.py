@@ -19,6 +19,7 @@ import pytest
 PUBLIC_MODULES = [
     "vessels",
     "maps",
+    "shoreline",
     "graph",
     "policy",
     "terminal",
