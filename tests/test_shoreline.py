@@ -50,7 +50,7 @@ def _rebuild(name: str, tmp_path: Path) -> tuple[dict, dict]:
 
 
 @needs_extra
-@pytest.mark.parametrize("name", ["pearl-harbor"])
+@pytest.mark.parametrize("name", ["pearl-harbor", "halifax-harbour"])
 def test_the_recorded_command_rebuilds_the_built_in_map_byte_for_byte(name, tmp_path, capsys):
     rebuilt, committed = _rebuild(name, tmp_path)
     assert rebuilt["license"] == "LGPL-3.0-or-later" and "GSHHG" in rebuilt["attribution"]
