@@ -258,7 +258,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .simulate import ActuatorNoise, prepare, run_mission
 
     sc = _with_solver(_scenario_from_args(args), args.solver)
-    noise = ActuatorNoise(args.snr, sc.saturation, snr_db=args.snr_db) if args.snr is not None else None
+    noise = ActuatorNoise.for_scenario(sc, args.snr, args.snr_db) if args.snr is not None else None
     out = args.out or Path("runs") / f"{sc.name}-seed{args.seed}"
     prepare_out_dir(out, "summary.json", force=args.force, create=False)  # refuse before the slow part
     mission = prepare(sc)  # a bad start or goal fails here, before the NMPC is built
@@ -403,7 +403,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=_cmd_terminal)
 
     sp = sub.add_parser("run", help="simulate one mission in closed loop and write its results")
-    sp.add_argument("--scenario", default=None, help="built-in scenario: fully-actuated or differential")
+    sp.add_argument(
+        "--scenario", default=None, help="built-in scenario: fully-actuated, differential or differential-paper"
+    )
     sp.add_argument("--map", default=None, help="map name or GeoJSON file (with --vessel, --start, --goal)")
     sp.add_argument("--vessel", default=None, help="vessel name or TOML file")
     sp.add_argument("--start", type=_point(3), default=None, help="start pose X,Y,PSI in m, m, rad")
@@ -420,7 +422,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=_cmd_run)
 
     sp = sub.add_parser("montecarlo", help="many noisy runs on one graph (local pool or Dask cluster)")
-    sp.add_argument("--scenario", required=True, help="built-in scenario: fully-actuated or differential")
+    sp.add_argument(
+        "--scenario", required=True, help="built-in scenario: fully-actuated, differential or differential-paper"
+    )
     sp.add_argument("--runs", type=_pos_int, required=True, help="number of runs")
     sp.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
     sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://host:8786")

@@ -156,7 +156,7 @@ def run_one_seed(scenario: Scenario, seed: int, snr: float, snr_db: bool = False
     mission = _MISSIONS.get(key)
     if mission is None:
         mission = _MISSIONS[key] = prepare(scenario)
-    noise = ActuatorNoise(snr, scenario.saturation, snr_db=snr_db)
+    noise = ActuatorNoise.for_scenario(scenario, snr, snr_db)
     run = run_mission(mission, seed=seed, noise=noise, record_predictions=False)
     path = np.vstack([run.X[::TRAJECTORY_STRIDE, :2], run.X[-1:, :2]]).astype(np.float32)
     return {

@@ -3,7 +3,11 @@
 ``fully-actuated``
     Sec. V.A: CyberShip II with four thrusters on the four-obstacle arena.
 ``differential``
-    Sec. V.B: the differential-thrust USV in Pearl Harbor (1:50 model scale).
+    Sec. V.B: the differential-thrust USV in Pearl Harbor (1:50 model scale), with our
+    0.4 m rectangle margin (tuned against noise collisions, ``docs/decisions.md``).
+``differential-paper``
+    The same with the 2 cm rectangle margin of the fully actuated scenario: the paper states
+    no tightening, so this is the paper's setting as far as it is known.
 
 A scenario is one frozen dataclass; :func:`get_scenario` returns it by name and
 :func:`custom_scenario` builds one for a user's map and vessel.
@@ -51,6 +55,11 @@ class Scenario:
         RK4 sub-steps of the plant per control interval.
     saturation : float
         Thruster saturation of the noisy runs in N (paper: 25 N).
+    noise_power : str
+        How the thrust-noise power is measured: ``"pooled"`` over all thrusters or
+        ``"per-thruster"`` (see :class:`~mpcgraph_lib.simulate.ActuatorNoise`).
+    noise_hold : int
+        Control intervals for which one noise draw is held (1: white at the sampling rate).
     description : str
         Free text.
     """
@@ -66,6 +75,8 @@ class Scenario:
     t_max: float = 200.0
     plant_substeps: int = 10
     saturation: float = 25.0
+    noise_power: str = "pooled"
+    noise_hold: int = 1
     description: str = ""
 
 
@@ -101,6 +112,12 @@ SCENARIOS: dict[str, Scenario] = {
         description="Paper Sec. V.B: differential-thrust USV (2 stern thrusters) in Pearl Harbor at 1:50",
     ),
 }
+SCENARIOS["differential-paper"] = replace(
+    SCENARIOS["differential"],
+    name="differential-paper",
+    mpc=replace(SCENARIOS["differential"].mpc, margin=SCENARIOS["fully-actuated"].mpc.margin),
+    description="Paper Sec. V.B with the fully actuated scenario's 2 cm rectangle margin (no tuned safety corridor)",
+)
 
 
 def get_scenario(name: str) -> Scenario:
@@ -109,7 +126,7 @@ def get_scenario(name: str) -> Scenario:
     Parameters
     ----------
     name : str
-        ``"fully-actuated"`` or ``"differential"``.
+        ``"fully-actuated"``, ``"differential"`` or ``"differential-paper"``.
 
     Returns
     -------

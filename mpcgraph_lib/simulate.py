@@ -17,6 +17,7 @@ Outcome: ``goal`` when in the goal node within ``goal_side / 2`` of the goal poi
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -121,9 +122,18 @@ class Mission:
         return np.array(self._plant(x, F)).ravel()
 
 
+#: How the noise power is measured: over the commanded vector (``awgn`` on the vector of all
+#: thrusters) or thruster by thruster (``awgn`` on each thruster's command).
+NOISE_POWER = ("pooled", "per-thruster")
+
+
 @dataclass(frozen=True)
 class ActuatorNoise:
     """Additive white thrust noise at a given SNR, then saturation (spec 3.6).
+
+    The noise power is the *measured* power of the command divided by the SNR, as MATLAB's
+    ``awgn(F, snr, 'measured')``; the paper's noise model is not stated beyond "SNR = 1", so
+    its readings are settings (notebook 08 compares them).
 
     Attributes
     ----------
@@ -133,11 +143,19 @@ class ActuatorNoise:
         Applied forces are clipped to ``[-saturation, saturation]`` N.
     snr_db : bool
         Read ``snr`` in dB (MATLAB ``awgn`` convention).
+    power : str
+        ``"pooled"``: one noise power for all thrusters, ``mean(F_cmd^2) / SNR`` (N^2);
+        ``"per-thruster"``: thruster ``j`` gets ``F_cmd[j]^2 / SNR``.
+    hold : int
+        The unit-variance draw is held for this many control intervals (1: white noise at the
+        sampling rate); its scale follows the measured command power at every step.
     """
 
     snr: float
     saturation: float = 25.0
     snr_db: bool = False
+    power: str = "pooled"
+    hold: int = 1
 
     def __post_init__(self) -> None:
         for name in ("snr", "saturation"):
@@ -153,30 +171,100 @@ class ActuatorNoise:
             raise ConfigError(f"snr must be a positive number (linear power ratio), got {self.snr!r}")
         if self.saturation <= 0:
             raise ConfigError(f"saturation must be a positive number of newtons, got {self.saturation!r}")
+        if self.power not in NOISE_POWER:
+            raise ConfigError(f"power must be one of {', '.join(NOISE_POWER)}, got {self.power!r}")
+        if isinstance(self.hold, bool) or not isinstance(self.hold, (int, np.integer)) or self.hold < 1:
+            raise ConfigError(f"hold must be a positive whole number of control intervals, got {self.hold!r}")
+        object.__setattr__(self, "hold", int(self.hold))
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario, snr: float, snr_db: bool = False) -> ActuatorNoise:
+        """The noise of a scenario's noisy runs: its saturation and noise model at a given SNR.
+
+        Parameters
+        ----------
+        scenario : Scenario
+            Gives ``saturation`` (N), ``noise_power`` and ``noise_hold``.
+        snr : float
+            Signal-to-noise ratio (linear, or dB with ``snr_db``).
+        snr_db : bool, optional
+            Read ``snr`` in dB.
+
+        Returns
+        -------
+        ActuatorNoise
+        """
+        return cls(snr, scenario.saturation, snr_db=snr_db, power=scenario.noise_power, hold=scenario.noise_hold)
 
     @property
     def snr_linear(self) -> float:
         """The SNR as a linear power ratio."""
         return 10 ** (self.snr / 10) if self.snr_db else float(self.snr)
 
-    def apply(self, F_cmd: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Applied forces ``sat(F_cmd + w)`` with ``w ~ N(0, mean(F_cmd^2) / SNR)``.
+    def sigma(self, F_cmd: np.ndarray) -> np.ndarray:
+        """Standard deviation of the noise on each thruster in N.
+
+        Parameters
+        ----------
+        F_cmd : (m,) array
+            Commanded thruster forces in N.
+
+        Returns
+        -------
+        (m,) ndarray
+            ``sqrt(mean(F_cmd^2) / SNR)`` on every thruster (pooled) or ``|F_cmd| / sqrt(SNR)``
+            (per thruster), in N.
+        """
+        F_cmd = np.asarray(F_cmd, dtype=float)
+        power = F_cmd**2 if self.power == "per-thruster" else np.full(F_cmd.shape, np.mean(F_cmd**2))
+        return np.sqrt(power / self.snr_linear)
+
+    def apply(self, F_cmd: np.ndarray, rng: np.random.Generator, z: np.ndarray | None = None) -> np.ndarray:
+        """Applied forces ``sat(F_cmd + sigma(F_cmd) z)`` with ``z ~ N(0, I)``.
 
         Parameters
         ----------
         F_cmd : (m,) array
             Commanded thruster forces in N.
         rng : numpy.random.Generator
-            Source of the noise.
+            Source of the noise (drawn from when ``z`` is not given).
+        z : (m,) array, optional
+            A unit-variance draw to use instead of a fresh one (a held draw).
 
         Returns
         -------
         (m,) ndarray
             Applied forces in N, within ``[-saturation, saturation]``.
         """
-        sigma = math.sqrt(float(np.mean(F_cmd**2)) / self.snr_linear)
-        w = rng.standard_normal(F_cmd.shape) * sigma
-        return np.clip(F_cmd + w, -self.saturation, self.saturation)
+        if z is None:
+            z = rng.standard_normal(np.shape(F_cmd))
+        return np.clip(F_cmd + self.sigma(F_cmd) * z, -self.saturation, self.saturation)
+
+    def process(self, rng: np.random.Generator) -> Callable[[np.ndarray], np.ndarray]:
+        """The noise of one run: a function from the command to the applied forces, step by step.
+
+        A fresh unit draw every :attr:`hold` calls (with ``hold = 1`` the same draws as calling
+        :meth:`apply` at every step).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Source of the noise (seeded per run).
+
+        Returns
+        -------
+        callable
+            ``F_applied = f(F_cmd)``, forces in N.
+        """
+        state: dict[str, Any] = {"k": 0, "z": None}
+
+        def step(F_cmd: np.ndarray) -> np.ndarray:
+            if state["k"] % self.hold == 0:
+                state["z"] = rng.standard_normal(np.shape(F_cmd))
+            state["k"] += 1
+            return self.apply(F_cmd, rng, state["z"])
+
+        return step
 
 
 @dataclass
@@ -335,6 +423,7 @@ def run_mission(
     rects, nxt = pol.rects, pol.next_node
     tol = mission.goal_tolerance
     mpc.reset()
+    disturb = noise.process(rng) if noise is not None else None
     X, nodes, Fc, Fa, sms, oks, slk, preds = [x.copy()], [], [], [], [], [], [], []
     recoveries = outside = fails_in_row = 0
     reason = "timeout"
@@ -385,7 +474,7 @@ def run_mission(
                 reason = "solver"
                 break
             F = mpc.fallback(x)
-        Fap = noise.apply(F, rng) if noise is not None else F
+        Fap = disturb(F) if disturb is not None else F
         Fc.append(F.copy())
         Fa.append(Fap)
         sms.append(res.solve_s * 1e3)

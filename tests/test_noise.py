@@ -85,6 +85,63 @@ def test_saturation_is_respected_for_large_commands(sat):
     np.testing.assert_array_equal(F, np.clip(wide, -sat, sat))
 
 
+def test_per_thruster_power_follows_each_thrusters_command():
+    noise = ActuatorNoise(2.0, 25.0, power="per-thruster")
+    w = draws(noise, CMD) - CMD
+    # each thruster's noise power is its own command power / SNR (not the vector's mean)
+    assert np.var(w, axis=0) == pytest.approx(CMD**2 / 2.0, rel=0.05)
+    np.testing.assert_allclose(noise.sigma(CMD), np.abs(CMD) / math.sqrt(2.0))
+    # the pooled reading spreads the same total power evenly
+    pooled = ActuatorNoise(2.0, 25.0)
+    assert np.sum(pooled.sigma(CMD) ** 2) == pytest.approx(np.sum(noise.sigma(CMD) ** 2))
+    # an idle thruster gets no noise per thruster, but does when the power is pooled
+    idle = np.array([2.0, 0.0, 0.0, 0.0])
+    assert np.all(draws(noise, idle, n=50)[:, 1:] == 0.0)
+    assert np.all(draws(pooled, idle, n=50)[:, 1:] != 0.0)
+
+
+@pytest.mark.parametrize("hold", [1, 5])
+def test_a_held_draw_is_constant_over_hold_steps_and_fresh_after(hold):
+    noise = ActuatorNoise(1.0, 25.0, hold=hold)
+    step = noise.process(np.random.default_rng(3))
+    w = np.array([step(CMD) for _ in range(hold * 4000)]) - CMD
+    blocks = w.reshape(-1, hold, 4)
+    assert np.all(blocks == blocks[:, :1, :])  # the same noise within a block
+    first = blocks[:, 0, :]
+    lag1 = [np.corrcoef(first[:-1, i], first[1:, i])[0, 1] for i in range(4)]
+    assert np.all(np.abs(lag1) < 0.06)  # independent blocks
+    assert np.mean(w**2) / np.mean(CMD**2) == pytest.approx(1.0, rel=0.06)  # the SNR is unchanged
+    if hold == 1:  # one sample: the very draws of apply() with the same generator
+        np.testing.assert_array_equal(w + CMD, draws(noise, CMD, n=4000, seed=3))
+
+
+def test_a_held_draw_follows_the_current_command_power():
+    step = ActuatorNoise(1.0, 1e9, hold=3).process(np.random.default_rng(0))
+    a = step(CMD) - CMD
+    b = step(2.0 * CMD) - 2.0 * CMD
+    np.testing.assert_allclose(b, 2.0 * a)
+
+
+def test_the_scenario_sets_the_noise_model():
+    sc = dataclasses.replace(scenarios.get_scenario("differential"), noise_power="per-thruster", noise_hold=4)
+    noise = ActuatorNoise.for_scenario(sc, 3.0, snr_db=True)
+    assert (noise.snr, noise.snr_db, noise.saturation, noise.power, noise.hold) == (3.0, True, 25.0, "per-thruster", 4)
+    default = ActuatorNoise.for_scenario(scenarios.get_scenario("fully-actuated"), 1.0)
+    assert (default.power, default.hold) == ("pooled", 1)
+
+
+@pytest.mark.parametrize("power", ["vector", "", None])
+def test_bad_noise_power_is_rejected(power):
+    with pytest.raises(ConfigError, match="power must be one of pooled, per-thruster"):
+        ActuatorNoise(1.0, power=power)
+
+
+@pytest.mark.parametrize("hold", [0, -2, 1.5, True, "3"])
+def test_bad_hold_is_rejected(hold):
+    with pytest.raises(ConfigError, match="hold must be a positive whole number"):
+        ActuatorNoise(1.0, hold=hold)
+
+
 @pytest.mark.parametrize("snr", [0, 0.0, -1.0, float("nan"), float("inf"), float("-inf")])
 def test_bad_snr_is_rejected(snr):
     with pytest.raises(ConfigError, match="snr"):
