@@ -29,6 +29,7 @@ PUBLIC_MODULES = [
     "outputs",
     "reproduce",
     "errors",
+    "trajectory",
 ]
 OPTIONAL_MODULES = ["plotting", "montecarlo", "recording"]  # tested when present
 
