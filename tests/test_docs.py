@@ -31,7 +31,17 @@ PUBLIC_MODULES = [
     "errors",
     "trajectory",
 ]
-OPTIONAL_MODULES = ["plotting", "montecarlo", "recording"]  # tested when present
+OPTIONAL_MODULES = [
+    "plotting",
+    "plotting.style",
+    "plotting.maps",
+    "plotting.graphs",
+    "plotting.runs",
+    "plotting.terminal",
+    "plotting.montecarlo",
+    "montecarlo",
+    "recording",
+]  # tested when present
 
 SECTION = re.compile(r"^(?P<title>[A-Z][A-Za-z ]+)\n-{3,}\s*$", re.M)
 ENTRY = re.compile(r"^(?P<names>\*{0,2}[A-Za-z_]\w*(?:\s*,\s*\*{0,2}[A-Za-z_]\w*)*)\s*:(?:\s|$)")

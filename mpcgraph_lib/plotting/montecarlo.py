@@ -1,0 +1,339 @@
+"""Figures of the Monte Carlo studies (notebooks 05 and 07): Fig. 8 and Fig. 10."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+from .maps import draw_map, draw_rects, map_figure
+from .runs import held, input_time
+from .style import (
+    NOISY_RED,
+    NOMINAL_BLUE,
+    ROUTE_EDGE,
+    SAT_BLACK,
+    TRAJ_GREEN,
+)
+
+__all__ = ["PAPER_SUCCESS", "FAILURE_MARKERS", "fig_mc_trajectories", "fig_noisy_vs_nominal", "fig_forces_cmd_applied"]
+
+# ---------------------------------------------------------------------------------------
+# Monte Carlo studies (notebooks 05 and 07): Fig. 8 and Fig. 10
+#
+# :func:`fig_mc_trajectories`    Fig. 8(a) / Fig. 10(a): successful runs, failures' end points
+# :func:`fig_noisy_vs_nominal`   Fig. 8(b) / Fig. 10(b): one noisy run (red) vs the nominal run (dashed blue)
+# :func:`fig_forces_cmd_applied` Fig. 8(c) / Fig. 10(c): commanded vs applied forces, saturation limits
+
+
+#: Monte Carlo outcomes reported by the paper as ``(successes, runs)`` under thrust noise of
+#: SNR = 1 with 25 N saturation: Sec. V.A.2 (fully actuated, 8 failures in 1000 runs, 99.2 %)
+#: and Sec. V.B.2 (differential, 29 failures in 1000 runs, 97.1 %).
+PAPER_SUCCESS: dict[str, tuple[int, int]] = {"fully-actuated": (992, 1000), "differential": (971, 1000)}
+
+#: Marker, colour and label of a failed run's end point, by :data:`simulate.OUTCOMES` reason.
+FAILURE_MARKERS: dict[str, tuple[str, str, str]] = {
+    "collision": ("X", "#d62728", "collision (in an obstacle)"),
+    "left_workspace": ("^", "#9467bd", "left the workspace"),
+    "timeout": ("s", "#ff7f0e", "timeout"),
+    "solver": ("D", "k", "solver failure"),
+}
+
+
+def _draw_route_context(ax: Axes, mission: Any, lw_scale: float = 1.0) -> None:
+    """Map, faint graph nodes, the route's rectangles (orange) and the goal square (black)."""
+    pol = mission.policy
+    draw_map(ax, mission.map)
+    draw_rects(ax, mission.graph.rects, facecolor="none", edgecolor="0.82", linewidth=0.35 * lw_scale, zorder=1.5)
+    body = [i for i in pol.route if i != pol.goal_id]
+    draw_rects(
+        ax,
+        pol.rects[body],
+        facecolor=(0.96, 0.64, 0.35, 0.16),
+        edgecolor=ROUTE_EDGE,
+        linewidth=0.8 * lw_scale,
+        zorder=2,
+    )
+    draw_rects(
+        ax, pol.rects[pol.goal_id], facecolor=(0.0, 0.0, 0.0, 0.06), edgecolor="k", linewidth=1.2 * lw_scale, zorder=4
+    )
+
+
+def _start_goal(ax: Axes, mission: Any, label: bool = True) -> None:
+    sc, pol = mission.scenario, mission.policy
+    ax.plot(
+        sc.start[0], sc.start[1], "o", color="k", ms=6, zorder=9, linestyle="none", label="start" if label else None
+    )
+    ax.plot(
+        *pol.goal,
+        "*",
+        color="gold",
+        mec="k",
+        mew=0.6,
+        ms=11,
+        zorder=9,
+        linestyle="none",
+        label=f"goal (square of side {pol.goal_side:.2f} m)" if label else None,
+    )
+
+
+def fig_mc_trajectories(
+    mission: Any,
+    paths: Mapping[int, np.ndarray],
+    results: Sequence[Mapping[str, Any]],
+    *,
+    panel: str = "",
+    title: str | None = None,
+    color: str = TRAJ_GREEN,
+    alpha: float | None = None,
+    linewidth: float = 0.6,
+    ax: Axes | None = None,
+) -> Figure:
+    """Fig. 8(a) / Fig. 10(a): every successful Monte Carlo trajectory; failures' end points by reason.
+
+    Parameters
+    ----------
+    mission : simulate.Mission
+        Its map, graph and policy (route rectangles, goal square) are drawn underneath.
+    paths : mapping of int to (k, 2) ndarray
+        Positions in m of each run, by seed (e.g. the decimated paths of a study's
+        ``trajectories/seed_NNNNNN.npy``); the last row is where the run ended.
+    results : sequence of dict
+        ``results.csv`` rows (:func:`mpcgraph_lib.montecarlo.read_results`) with ``seed``,
+        ``success`` and ``reason``; a row without a path is counted but not drawn.
+    panel : str, optional
+        Panel letter prefix, e.g. ``"(a)"``.
+    title : str, optional
+        Axes title; default states the number of successful runs.
+    color : str, optional
+        Colour of the successful trajectories.
+    alpha : float, optional
+        Opacity of each trajectory; default decreases with the number of runs (0.5 for a few,
+        0.05 for a thousand), so that the density shows.
+    linewidth : float, optional
+        Line width of each trajectory in points.
+    ax : matplotlib.axes.Axes, optional
+        Draw into these axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Axes in m, equal aspect; the legend counts the successes and each failure reason.
+    """
+    from matplotlib.collections import LineCollection
+
+    fig, ax = map_figure(ax, mission.map, size=6.6)
+    _draw_route_context(ax, mission)
+    ok = [r for r in results if int(r["success"])]
+    failed = [r for r in results if not int(r["success"])]
+    segs = [np.asarray(paths[int(r["seed"])], dtype=float) for r in ok if int(r["seed"]) in paths]
+    a = alpha if alpha is not None else float(min(0.5, max(0.05, 4.0 / max(1, len(segs)))))
+    if segs:
+        ax.add_collection(LineCollection(segs, colors=color, linewidths=linewidth, alpha=a, zorder=5))
+    ax.plot([], [], "-", color=color, lw=1.5, label=f"{len(ok)} successful runs")
+    by_reason: dict[str, list[np.ndarray]] = {}
+    for r in failed:
+        p = paths.get(int(r["seed"]))
+        if p is not None and len(p):
+            by_reason.setdefault(str(r["reason"]), []).append(np.asarray(p, dtype=float)[-1])
+    n_reason: dict[str, int] = {}
+    for r in failed:
+        n_reason[str(r["reason"])] = n_reason.get(str(r["reason"]), 0) + 1
+    for reason, n in sorted(n_reason.items()):
+        marker, mcolor, text = FAILURE_MARKERS.get(reason, ("o", "0.3", reason))
+        pts = np.array(by_reason.get(reason, np.zeros((0, 2)))).reshape(-1, 2)
+        ax.plot(
+            pts[:, 0],
+            pts[:, 1],
+            marker,
+            color=mcolor,
+            mec="k",
+            mew=0.5,
+            ms=7,
+            zorder=10,
+            linestyle="none",
+            label=f"end of failed run: {text} ({n})",
+        )
+    if not failed:
+        ax.plot([], [], linestyle="none", label="failed runs: none")
+    _start_goal(ax, mission)
+    ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.5), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    if title is None:
+        title = f"{len(ok)} of {len(results)} runs reach the goal"
+    ax.set_title(f"{panel} {title}".strip())
+    return fig
+
+
+def fig_noisy_vs_nominal(
+    mission: Any,
+    noisy: Any,
+    nominal: Any,
+    *,
+    panel: str = "",
+    title: str | None = None,
+    inset: bool = True,
+    inset_half_width: float | None = None,
+    ax: Axes | None = None,
+) -> Figure:
+    """Fig. 8(b) / Fig. 10(b): one noisy run (red) against the noise-free run (dashed blue).
+
+    Parameters
+    ----------
+    mission : simulate.Mission
+        Its map, graph and policy are drawn underneath.
+    noisy : simulate.Run
+        The run with thrust noise; ``noisy.X[:, :2]`` are positions in m.
+    nominal : simulate.Run
+        The noise-free run of the same mission.
+    panel : str, optional
+        Panel letter prefix, e.g. ``"(b)"``.
+    title : str, optional
+        Axes title; default states the largest distance of the noisy path from the noise-free
+        path (the distance of each noisy position to the nearest noise-free position).
+    inset : bool, optional
+        Add a magnified inset around the noisy position farthest from the noise-free path (the
+        noise is hard to see at map scale).
+    inset_half_width : float, optional
+        Half width of the inset window in m; default 4 % of the longer workspace side, at least
+        three times that largest distance.
+    ax : matplotlib.axes.Axes, optional
+        Draw into these axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Axes in m, equal aspect.
+    """
+    fig, ax = map_figure(ax, mission.map, size=6.6)
+    from scipy.spatial import cKDTree
+
+    n = min(len(noisy.X), len(nominal.X))
+    gap, near = cKDTree(nominal.X[:, :2]).query(noisy.X[:, :2]) if n else (np.zeros(0), np.zeros(0, int))
+    k = int(np.argmax(gap)) if n else 0
+    dmax = float(gap[k]) if n else 0.0
+
+    def draw(a: Axes, lw_scale: float = 1.0) -> None:
+        _draw_route_context(a, mission, lw_scale)
+        a.plot(nominal.X[:, 0], nominal.X[:, 1], "--", color=NOMINAL_BLUE, lw=1.6 * lw_scale, zorder=6)
+        a.plot(noisy.X[:, 0], noisy.X[:, 1], "-", color=NOISY_RED, lw=1.1 * lw_scale, zorder=7)
+        _start_goal(a, mission, label=False)
+
+    draw(ax)
+    snr = "" if noisy.snr is None else f", SNR = {noisy.snr:g}"
+    ax.plot([], [], "-", color=NOISY_RED, lw=1.1, label=f"noisy run (seed {noisy.seed}{snr}): {noisy.reason}")
+    ax.plot([], [], "--", color=NOMINAL_BLUE, lw=1.6, label=f"noise-free run: {nominal.reason}")
+    _start_goal(ax, mission)
+    ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.5), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
+    if inset and n:
+        xmin, ymin, xmax, ymax = mission.map.bounds
+        hw = inset_half_width if inset_half_width is not None else max(0.04 * max(xmax - xmin, ymax - ymin), 3 * dmax)
+        j = int(near[k])
+        cx = 0.5 * (noisy.X[k, 0] + nominal.X[j, 0])
+        cy = 0.5 * (noisy.X[k, 1] + nominal.X[j, 1])
+        axi = ax.inset_axes((1.10, 0.0, 0.42, 0.42))
+        draw(axi, lw_scale=1.2)
+        axi.plot(
+            [noisy.X[k, 0], nominal.X[j, 0]],
+            [noisy.X[k, 1], nominal.X[j, 1]],
+            "o-",
+            color="0.2",
+            ms=3,
+            lw=0.8,
+            zorder=8,
+        )
+        axi.set_xlim(cx - hw, cx + hw)
+        axi.set_ylim(cy - hw, cy + hw)
+        axi.set_aspect("equal", adjustable="box")
+        axi.tick_params(labelsize=7)
+        axi.set_xlabel("")
+        axi.set_ylabel("")
+        axi.set_title(f"largest distance {dmax:.2f} m, at t = {float(noisy.t[k]):.1f} s (x, y in m)", fontsize=8)
+        ax.add_patch(
+            Rectangle(
+                (cx - hw, cy - hw), 2 * hw, 2 * hw, fill=False, edgecolor="0.3", linestyle=":", linewidth=1.0, zorder=9
+            )
+        )
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    if title is None:
+        title = f"noisy vs noise-free run (largest distance between the paths {dmax:.2f} m)"
+    ax.set_title(f"{panel} {title}".strip())
+    return fig
+
+
+def fig_forces_cmd_applied(
+    mission: Any,
+    run: Any,
+    saturation: float,
+    *,
+    panel: str = "",
+    title: str | None = None,
+    show_mpc_bounds: bool = True,
+) -> Figure:
+    """Fig. 8(c) / Fig. 10(c): per thruster, the MPC's (commanded) and the applied forces versus time.
+
+    Parameters
+    ----------
+    mission : simulate.Mission
+        Its vessel (thruster names, MPC thrust bounds ``F_min``, ``F_max`` in N).
+    run : simulate.Run
+        A noisy run: ``run.F_cmd`` (computed by the MPC) and ``run.F_applied`` (noisy and
+        saturated) in N, held over each sampling interval.
+    saturation : float
+        Actuator saturation in N, drawn as black dashed lines at ``+-saturation``.
+    panel : str, optional
+        Panel letter prefix, e.g. ``"(c)"``.
+    title : str, optional
+        Figure title.
+    show_mpc_bounds : bool, optional
+        Also draw the MPC's thrust bounds as thin grey dotted lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per thruster sharing ``t [s]``; ``F_j [N]``.
+    """
+    v = mission.vessel
+    b = v.bounds
+    t = input_time(run)
+    m = v.n_thrusters
+    width = 8.8 if run.steps <= 800 else 11.5  # long runs: wider, so that the switching shows
+    fig, axs = plt.subplots(m, 1, figsize=(width, 1.6 * m + 1.0), sharex=True, layout="constrained", squeeze=False)
+    lim = 1.15 * max(saturation, float(np.max(np.abs(run.F_applied))) if run.steps else saturation)
+    for j, ax in enumerate(axs[:, 0]):
+        name = v.thruster_names[j]
+        ax.plot(
+            t,
+            held(run.F_applied[:, j]),
+            drawstyle="steps-post",
+            color=NOISY_RED,
+            lw=0.6,
+            alpha=0.75,
+            label="applied (noisy, saturated)",
+        )
+        ax.plot(
+            t, held(run.F_cmd[:, j]), drawstyle="steps-post", color=NOMINAL_BLUE, lw=1.2, label="calculated by the MPC"
+        )
+        for s in (-saturation, saturation):
+            ax.axhline(s, color=SAT_BLACK, ls="--", lw=1.1)
+        ax.plot([], [], color=SAT_BLACK, ls="--", label=f"saturation $\\pm${saturation:g} N")
+        if show_mpc_bounds:
+            for bound in (b.F_min, b.F_max):
+                ax.axhline(bound, color="0.5", ls=":", lw=0.9)
+            ax.plot([], [], color="0.5", ls=":", label=f"MPC bounds {b.F_min:g}, {b.F_max:g} N")
+        ax.set_ylim(-lim, lim)
+        ax.set_ylabel(f"${name[0]}_{{{name[1:]}}}$ [N]" if name[1:].isdigit() else f"{name} [N]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    axs[-1, 0].set_xlabel("t [s]")
+    if run.steps:
+        axs[-1, 0].set_xlim(t[0], t[-1])
+    if title is None:
+        title = f"calculated and applied thruster forces (seed {run.seed})"
+    fig.suptitle(f"{panel} {title}".strip(), fontsize=11)
+    return fig
