@@ -19,8 +19,8 @@ import shapely
 from shapely.affinity import translate
 
 from mpcgraph_lib import graph, maps, montecarlo, scenarios, simulate
+from mpcgraph_lib.files import write_json_atomic
 from mpcgraph_lib.mpc import SOLVERS
-from mpcgraph_lib.outputs import write_json_atomic
 
 
 def configurations(base: scenarios.Scenario) -> list[tuple[str, dict]]:

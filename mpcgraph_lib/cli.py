@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -80,24 +80,30 @@ def _numbers(n: int, names: str) -> Callable[[str], tuple[float, ...]]:
 
 
 def _print_json(doc: Any) -> None:
-    from .outputs import to_jsonable
+    from .files import to_jsonable
 
     print(json.dumps(to_jsonable(doc), indent=1))
 
 
 def _check_out_file(path: str | None, force: bool) -> Path | None:
-    if path is None:
-        return None
-    p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"--out {path!r} is a folder, expected a file name")
-    if p.exists() and not force:
-        raise ConfigError(f"--out {path!r} already exists; use --force to overwrite")
-    if not p.parent.exists() if str(p.parent) else False:
-        raise ConfigError(f"--out {path!r}: folder {str(p.parent)!r} does not exist")
-    if not os.access(p.parent if str(p.parent) else ".", os.W_OK):
-        raise ConfigError(f"--out {path!r}: folder is not writable")
-    return p
+    from .files import check_out_file
+
+    return None if path is None else check_out_file(path, force)
+
+
+#: Library arguments whose command-line flag is not ``--`` + the name with dashes.
+_FLAG_OF = {"seed_base": "--seed"}
+
+
+def _flag_wording(exc: MpcGraphError) -> str:
+    """The message of a library error with the arguments it names worded as flags."""
+    msg = str(exc)
+    for name in exc.arguments:
+        flag = _FLAG_OF.get(name, "--" + name.replace("_", "-"))
+        msg = re.sub(rf"\bset {name}\b", f"use {flag}", msg)
+        if msg.startswith(name + " "):
+            msg = flag + msg[len(name) :]
+    return msg
 
 
 # ---------------------------------------------------------------------------------------
@@ -165,7 +171,7 @@ def _build_graph_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
-    from .outputs import write_json_atomic
+    from .files import write_json_atomic
 
     out = _check_out_file(args.out, args.force)
     m, g = _build_graph_from_args(args)
@@ -181,7 +187,7 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
 
 def _cmd_route(args: argparse.Namespace) -> int:
-    from .outputs import write_json_atomic
+    from .files import write_json_atomic
     from .policy import plan
 
     out = _check_out_file(args.out, args.force)
@@ -254,7 +260,8 @@ def _with_solver(sc: Any, solver: str | None) -> Any:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .outputs import prepare_out_dir, write_run
+    from .files import prepare_out_dir
+    from .outputs import write_run
     from .simulate import ActuatorNoise, prepare, run_mission
 
     sc = _with_solver(_scenario_from_args(args), args.solver)
@@ -490,7 +497,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except MpcGraphError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {_flag_wording(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)

@@ -4,6 +4,11 @@ Every error a user can cause (a malformed map, an impossible vessel file, an
 unreachable goal, a bad option) is raised as one of these, with a one-line
 message that names the problem and the offending value.  The command line turns
 them into ``mpcgraph <cmd>: error: ...`` on stderr and exit code 2.
+
+Messages name the library's arguments, not command-line flags: an error about an argument
+starts with its name (``out 'runs/x' is a file``) and points to another one as ``set NAME``
+(``...; set force to overwrite``); the names are listed in :attr:`MpcGraphError.arguments`,
+and the command line words them as its flags (``--out``, ``use --force``).
 """
 
 from __future__ import annotations
@@ -12,7 +17,19 @@ __all__ = ["MpcGraphError", "MapError", "VesselError", "ConfigError", "PlanningE
 
 
 class MpcGraphError(ValueError):
-    """Base class of every bad-input error raised by :mod:`mpcgraph_lib`."""
+    """Base class of every bad-input error raised by :mod:`mpcgraph_lib`.
+
+    Parameters
+    ----------
+    message : str
+        One line naming the problem and the offending value.
+    arguments : tuple of str, optional
+        The library arguments the message names (see the module docstring).
+    """
+
+    def __init__(self, message: str = "", *, arguments: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.arguments = tuple(arguments)
 
 
 class MapError(MpcGraphError):

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .outputs import prepare_out_dir, write_json_atomic, write_text_atomic
+from .files import prepare_out_dir, write_json_atomic, write_npy_atomic, write_text_atomic
 from .scenarios import Scenario
 
 __all__ = ["COLUMNS", "StudyConfig", "run_many", "summarize", "wilson_interval", "read_results", "run_one_seed"]
@@ -250,10 +250,7 @@ class _Appender:
 
 
 def _save_path(traj_dir: Path, seed: int, path: np.ndarray) -> None:
-    tmp = traj_dir / f".seed_{seed:06d}.npy.tmp"
-    with open(tmp, "wb") as fh:
-        np.save(fh, path)
-    os.replace(tmp, traj_dir / f"seed_{seed:06d}.npy")
+    write_npy_atomic(traj_dir / f"seed_{seed:06d}.npy", path)
 
 
 class _Progress:
@@ -417,9 +414,9 @@ def run_many(
         settings (without ``force``).
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs <= 0:
-        raise ConfigError(f"--runs must be a positive integer, got {runs!r}")
+        raise ConfigError(f"runs must be a positive integer, got {runs!r}", arguments=("runs",))
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers <= 0):
-        raise ConfigError(f"--workers must be a positive integer, got {workers!r}")
+        raise ConfigError(f"workers must be a positive integer, got {workers!r}", arguments=("workers",))
     out = prepare_out_dir(out, "summary.json", resume=True)
     study_file, results_file = out / "study.json", out / "results.csv"
     ident = cfg.identity()
@@ -430,7 +427,10 @@ def run_many(
             old = None
         if old != ident:
             if not force:
-                raise ConfigError(f"--out {str(out)!r} holds a study with other settings; use --force to discard it")
+                raise ConfigError(
+                    f"out {str(out)!r} holds a study with other settings; set force to discard it",
+                    arguments=("out", "force"),
+                )
             for p in (results_file, out / "summary.json", *(out / "trajectories").glob("seed_*.npy")):
                 p.unlink(missing_ok=True)
     write_json_atomic(study_file, ident)
@@ -441,8 +441,9 @@ def run_many(
     beyond = [r["seed"] for r in previous if r["seed"] not in set(seeds)]
     if beyond and not force:
         raise ConfigError(
-            f"--out {str(out)!r} holds {len(beyond)} finished runs outside seeds "
-            f"{seeds[0]}..{seeds[-1]} (--runs {runs} is smaller than the study?); use --force to drop them"
+            f"out {str(out)!r} holds {len(beyond)} finished runs outside seeds "
+            f"{seeds[0]}..{seeds[-1]} (runs = {runs} is smaller than the study?); set force to drop them",
+            arguments=("out", "force"),
         )
     done_rows = {r["seed"]: r for r in previous if r["seed"] in set(seeds)}
     _rewrite(results_file, done_rows.values())  # drop torn lines before appending

@@ -83,7 +83,7 @@ def run_notebooks(fast: bool = False, timeout: int = 6 * 3600) -> list[tuple[str
     import nbformat
     from nbclient import NotebookClient
 
-    from .outputs import write_text_atomic
+    from .files import write_text_atomic
 
     os.environ["MPCGRAPH_FAST"] = "1" if fast else "0"
     os.environ.setdefault("MPLBACKEND", "Agg")

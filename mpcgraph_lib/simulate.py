@@ -39,7 +39,6 @@ __all__ = [
     "prepare",
     "run_mission",
     "violations",
-    "run_summary",
     "closed_loop_cost",
     "OUTCOMES",
     "RECT_TOL",
@@ -578,63 +577,3 @@ def closed_loop_cost(run: Run, mission: Mission) -> float:
     )
     F = run.F_cmd[k]
     return float(sc.mpc.dt * (np.sum(e * e * Qd) + np.sum(F * F * Rd)))
-
-
-def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {}
-    for pkg in ("mpcgraph", "casadi", "numpy", "scipy", "shapely", "control", "rerun-sdk"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
-
-
-def run_summary(run: Run, mission: Mission) -> dict[str, Any]:
-    """The ``summary.json`` document of a run (design's contract).
-
-    Parameters
-    ----------
-    run : Run
-    mission : Mission
-
-    Returns
-    -------
-    dict
-    """
-    sc = mission.scenario
-    ms = run.solve_ms if run.steps else np.array([np.nan])
-    return {
-        "success": bool(run.success),
-        "reason": run.reason,
-        "scenario": sc.name,
-        "map": mission.map.name,
-        "map_file": mission.map.source,
-        "vessel": mission.vessel.name,
-        "start": list(sc.start),
-        "goal": list(sc.goal),
-        "goal_tolerance_m": mission.goal_tolerance,
-        "saturation_N": sc.saturation if run.snr is not None else None,
-        "seed": run.seed,
-        "snr": run.snr,
-        "dt": sc.mpc.dt,
-        "sim_time_s": run.sim_time,
-        "steps": run.steps,
-        "graph": {"nodes": mission.graph.n_nodes, "route_nodes": len(mission.policy.route), "seed": sc.graph_seed},
-        "route": [int(i) for i in mission.policy.route],
-        "recoveries": run.recoveries,
-        "outside_steps": run.outside_steps,
-        "mpc": {
-            "solver": mission.mpc.solver_name,
-            "horizon": sc.mpc.horizon,
-            "solve_ms": {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "max": float(np.max(ms))},
-            "failures": int(np.sum(~run.mpc_ok)),
-            "slack_active_steps": int(np.sum(run.slack > 1e-6)),
-            "terminal": "chen-allgower" if mission.terminal is not None else "scaled-q",
-            "terminal_note": mission.terminal_reason,
-        },
-        "violations": violations(run, mission),
-        "versions": _versions(),
-    }

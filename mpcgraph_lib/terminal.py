@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from .errors import MpcGraphError
-from .outputs import to_jsonable, write_json_atomic
+from .files import to_jsonable, write_json_atomic
 from .resources import cache_dir
 from .vessels import Vessel, state_derivative
 

@@ -193,7 +193,7 @@ def test_run_start_or_goal_not_in_free_water_fails_before_the_nmpc(case, tmp_pat
 
 
 def test_outputs_are_written_to_a_temporary_name_and_renamed(tmp_path, monkeypatch):
-    from mpcgraph_lib import outputs
+    from mpcgraph_lib import files
 
     dest = tmp_path / "graph.json"
     dest.write_text("old")
@@ -204,8 +204,8 @@ def test_outputs_are_written_to_a_temporary_name_and_renamed(tmp_path, monkeypat
         renames.append((Path(src), Path(dst), Path(src).read_text()))
         real_replace(src, dst)
 
-    monkeypatch.setattr(outputs.os, "replace", spy)
-    outputs.write_json_atomic(dest, {"a": 1})
+    monkeypatch.setattr(files.os, "replace", spy)
+    files.write_json_atomic(dest, {"a": 1})
     [(src, dst, text)] = renames
     assert dst == dest and src.parent == dest.parent and src.name.startswith(".graph.json.") and src.suffix == ".tmp"
     assert text == dest.read_text() == '{\n "a": 1\n}\n'
@@ -213,9 +213,9 @@ def test_outputs_are_written_to_a_temporary_name_and_renamed(tmp_path, monkeypat
     def broken(src, dst):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(outputs.os, "replace", broken)
+    monkeypatch.setattr(files.os, "replace", broken)
     with pytest.raises(OSError):
-        outputs.write_json_atomic(dest, {"a": 2})
+        files.write_json_atomic(dest, {"a": 2})
     assert dest.read_text() == '{\n "a": 1\n}\n'  # the old file is untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["graph.json"]  # no temporary left
 

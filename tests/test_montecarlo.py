@@ -277,7 +277,7 @@ def test_other_settings_in_out_are_refused(fast_study, tmp_path, change):
     shutil.copytree(fast_study[0], out)
     snapshot = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     cfg = dataclasses.replace(StudyConfig(FAST, snr=1.0), **change)
-    with pytest.raises(ConfigError, match="other settings.*--force"):
+    with pytest.raises(ConfigError, match="other settings.*set force"):
         run_many(cfg, 2, out, workers=1, progress=False)
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == snapshot
 
