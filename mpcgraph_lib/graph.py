@@ -30,6 +30,7 @@ Edges are found with a sort-and-sweep over the x intervals, about n log n.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
@@ -124,22 +125,43 @@ class GraphConfig:
     max_samples: int = 2_000_000
 
     def validate(self) -> None:
-        """Raise :class:`ConfigError` for out-of-range settings."""
+        """Raise :class:`ConfigError` naming the first setting of a wrong type or out of range.
+
+        Ranges (beyond them a graph is either meaningless or overflows): ``pc``, ``alpha`` in
+        (0, 1); ``delta``, ``max_side`` (or ``None``) in [1e-6, 1e9] m; ``max_side_frac`` in
+        (0, 1]; ``min_side_cells`` an odd integer in [1, 10001]; ``gamma`` in [0, 1e12] m^3;
+        ``clearance`` in [0, 1e9] m; ``max_samples`` an integer in [1, 1e9].
+        """
+        for nm in ("pc", "alpha"):
+            _check_real(nm, getattr(self, nm), 0.0, 1.0, "", open_low=True, open_high=True)
         required_failures(self.pc, self.alpha)
         for nm in ("delta", "max_side"):
-            v = getattr(self, nm)
-            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{nm} must be a positive number of metres, got {v!r}")
-        if not 0 < self.max_side_frac <= 1:
-            raise ConfigError(f"max_side_frac must lie in (0, 1], got {self.max_side_frac!r}")
-        if not (isinstance(self.min_side_cells, int) and self.min_side_cells >= 1 and self.min_side_cells % 2 == 1):
+            if getattr(self, nm) is not None:
+                _check_real(nm, getattr(self, nm), 1e-6, 1e9, " m")
+        _check_real("max_side_frac", self.max_side_frac, 0.0, 1.0, "", open_low=True)
+        _check_int("min_side_cells", self.min_side_cells, 1, 10_001)
+        if self.min_side_cells % 2 != 1:
             raise ConfigError(f"min_side_cells must be an odd positive integer, got {self.min_side_cells!r}")
-        if not (math.isfinite(self.gamma) and self.gamma >= 0):
-            raise ConfigError(f"gamma must be a non-negative number, got {self.gamma!r}")
-        if not (math.isfinite(self.clearance) and self.clearance >= 0):
-            raise ConfigError(f"clearance must be a non-negative number of metres, got {self.clearance!r}")
-        if not (isinstance(self.max_samples, int) and self.max_samples > 0):
-            raise ConfigError(f"max_samples must be a positive integer, got {self.max_samples!r}")
+        _check_real("gamma", self.gamma, 0.0, 1e12, " m^3")
+        _check_real("clearance", self.clearance, 0.0, 1e9, " m")
+        _check_int("max_samples", self.max_samples, 1, 1_000_000_000)
+
+
+def _check_real(
+    name: str, v: Any, lo: float, hi: float, unit: str, open_low: bool = False, open_high: bool = False
+) -> None:
+    """A real number (not a bool) within ``lo .. hi`` (bounds open as asked), else a one-line error."""
+    ok = isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+    ok = ok and (v > lo if open_low else v >= lo) and (v < hi if open_high else v <= hi)
+    if not ok:
+        interval = f"{'(' if open_low else '['}{lo:g}, {hi:g}{')' if open_high else ']'}"
+        raise ConfigError(f"{name} must be a number in {interval}{unit}, got {v!r}")
+
+
+def _check_int(name: str, v: Any, lo: int, hi: int) -> None:
+    """An integer (not a bool) within ``lo .. hi``, else a one-line error."""
+    if not (isinstance(v, numbers.Integral) and not isinstance(v, bool) and lo <= v <= hi):
+        raise ConfigError(f"{name} must be an integer in [{lo}, {hi}], got {v!r}")
 
 
 @dataclass
@@ -279,7 +301,13 @@ def config_for_map(m: Map, **overrides: Any) -> GraphConfig:
         if v is not None:
             fields[k] = v
     cfg = GraphConfig(**fields)
-    cfg.validate()
+    try:
+        cfg.validate()
+    except ConfigError as exc:
+        from_file = [k for k in defaults if overrides.get(k) is None]
+        if any(str(exc).startswith(k + " ") for k in from_file):
+            raise ConfigError(f"map {m.name!r}: graph_defaults: {exc}") from None
+        raise
     return cfg
 
 

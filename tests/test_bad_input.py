@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 from cli_checks import assert_user_error, run
+from mapdocs import collection, feature, ring, write_json
 
 from mpcgraph_lib import maps, simulate
 
@@ -186,6 +187,25 @@ def test_run_start_or_goal_not_in_free_water_fails_before_the_nmpc(case, tmp_pat
     code = run(["run", *FOUR, *extra, "--out", str(out)])
     assert_user_error(capsys, code, *needles)
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("gamma", "a"),
+        ("clearance", None),
+        ("delta", 5e-324),
+        ("gamma", 1e308),
+        ("pc", 1.0),
+        ("min_side_cells", True),
+        ("max_side", [4]),
+        ("max_side_frac", float("inf")),
+    ],
+)
+def test_graph_defaults_of_wrong_type_or_absurd_size_name_the_key(key, value, tmp_path, capsys):
+    doc = collection(feature("workspace", [ring(0, 0, 20, 10)]), name="bad-defaults", graph_defaults={key: value})
+    path = write_json(tmp_path / "bad.geojson", doc)
+    assert_user_error(capsys, run(["graph", "--map", str(path)]), "graph_defaults", key, repr(value)[:6])
 
 
 # ---------------------------------------------------------------------------------------
