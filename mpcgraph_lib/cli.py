@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import re
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -28,13 +29,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _point(n: int) -> Callable[[str], tuple[float, ...]]:
+def _point(n: int, optional_heading: bool = False) -> Callable[[str], tuple[float, ...]]:
+    """An argparse type for ``X,Y`` (n = 2) or ``X,Y,PSI`` (n = 3; with ``optional_heading``,
+    ``X,Y`` is accepted too and means ``PSI = 0``)."""
     names = ["X", "Y", "PSI"][:n]
 
     def parse(text: str) -> tuple[float, ...]:
         parts = text.split(",")
+        if optional_heading and len(parts) == n - 1:
+            parts.append("0")
         if len(parts) != n:
-            raise argparse.ArgumentTypeError(f"expected {','.join(names)} ({n} numbers), got {text!r}")
+            expected = "X,Y[,PSI] (2 or 3 numbers)" if optional_heading else f"{','.join(names)} ({n} numbers)"
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
         try:
             vals = tuple(float(p) for p in parts)
         except ValueError:
@@ -64,6 +70,9 @@ def _bounded(convert: Callable[[str], Any], ok: Callable[[Any], bool], expected:
 
 
 _nonneg_int = _bounded(int, lambda v: v >= 0, "a non-negative integer")
+_seed = _bounded(int, lambda v: 0 <= v <= 2**63 - 1, "an integer in [0, 2^63 - 1]")
+_port = _bounded(int, lambda v: 1 <= v <= 65535, "a port number in [1, 65535]")
+_finite_float = _bounded(float, math.isfinite, "a finite number")
 _pos_int = _bounded(int, lambda v: v > 0, "a positive integer")
 _prob = _bounded(float, lambda v: 0 < v < 1, "a number in (0, 1)")
 _pos_float = _bounded(float, lambda v: math.isfinite(v) and v > 0, "a positive finite number")
@@ -289,15 +298,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from .montecarlo import StudyConfig, run_many
-    from .scenarios import get_scenario
 
     if args.workers is not None and args.scheduler is not None:
         raise ConfigError("give either --workers or --scheduler, not both")
-    cfg = StudyConfig(
-        _with_solver(get_scenario(args.scenario), args.solver), snr=args.snr, snr_db=args.snr_db, seed_base=args.seed
-    )
-    if args.snr_db is False and not args.snr > 0:
-        raise ConfigError(f"--snr must be positive, got {args.snr!r}")
+    sc = _with_solver(_scenario_from_args(args), args.solver)
+    cfg = StudyConfig(sc, snr=args.snr, snr_db=args.snr_db, seed_base=args.seed)
     s = run_many(
         cfg,
         args.runs,
@@ -357,6 +362,27 @@ def _graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
 
 
+def _scenario_options(p: argparse.ArgumentParser) -> None:
+    """The scenario of ``run`` and ``montecarlo``: a built-in one, or a map, vessel, start and goal."""
+    p.add_argument(
+        "--scenario", default=None, help="built-in scenario: fully-actuated, differential or differential-paper"
+    )
+    p.add_argument("--map", default=None, help="map name or GeoJSON file (with --vessel, --start, --goal)")
+    p.add_argument("--vessel", default=None, help="vessel name or TOML file")
+    p.add_argument(
+        "--start", type=_point(3, optional_heading=True), default=None, help="start pose X,Y[,PSI] in m, m, rad (PSI 0)"
+    )
+    p.add_argument("--goal", type=_point(2), default=None, help="goal X,Y in m")
+
+
+def _snr_db_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--snr-db",
+        action="store_true",
+        help="read --snr in dB (MATLAB awgn convention): 0 dB is an SNR of 1, negative allowed, |SNR| <= 300 dB",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mpcgraph`` command."""
     p = _Parser(prog="mpcgraph", description="MPC-Graph: NMPC over a sparse neighborhood graph for USVs")
@@ -410,18 +436,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=_cmd_terminal)
 
     sp = sub.add_parser("run", help="simulate one mission in closed loop and write its results")
+    _scenario_options(sp)
+    sp.add_argument("--seed", type=_seed, default=0, help="seed of the actuator noise (default 0)")
     sp.add_argument(
-        "--scenario", default=None, help="built-in scenario: fully-actuated, differential or differential-paper"
+        "--snr", type=_finite_float, default=None, help="thrust noise SNR (linear power ratio); default: no noise"
     )
-    sp.add_argument("--map", default=None, help="map name or GeoJSON file (with --vessel, --start, --goal)")
-    sp.add_argument("--vessel", default=None, help="vessel name or TOML file")
-    sp.add_argument("--start", type=_point(3), default=None, help="start pose X,Y,PSI in m, m, rad")
-    sp.add_argument("--goal", type=_point(2), default=None, help="goal X,Y in m")
-    sp.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the actuator noise (default 0)")
-    sp.add_argument(
-        "--snr", type=_pos_float, default=None, help="thrust noise SNR (linear power ratio); default: no noise"
-    )
-    sp.add_argument("--snr-db", action="store_true", help="read --snr in dB (MATLAB awgn convention)")
+    _snr_db_option(sp)
     sp.add_argument("--out", default=None, help="output folder (default runs/SCENARIO-seedN)")
     sp.add_argument("--force", action="store_true", help="overwrite results already in --out")
     sp.add_argument("--no-rrd", action="store_true", help="do not write the Rerun recording")
@@ -429,15 +449,15 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=_cmd_run)
 
     sp = sub.add_parser("montecarlo", help="many noisy runs on one graph (local pool or Dask cluster)")
+    _scenario_options(sp)
     sp.add_argument(
-        "--scenario", required=True, help="built-in scenario: fully-actuated, differential or differential-paper"
+        "--runs", type=_pos_int, required=True, help="number of runs (at most 100000, MAX_RUNS of montecarlo)"
     )
-    sp.add_argument("--runs", type=_pos_int, required=True, help="number of runs")
     sp.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
     sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://host:8786")
-    sp.add_argument("--snr", type=_pos_float, default=1.0, help="thrust noise SNR, linear (default 1, the paper's)")
-    sp.add_argument("--snr-db", action="store_true", help="read --snr in dB (MATLAB awgn convention)")
-    sp.add_argument("--seed", type=_nonneg_int, default=0, help="run i uses noise seed SEED + i (default 0)")
+    sp.add_argument("--snr", type=_finite_float, default=1.0, help="thrust noise SNR, linear (default 1, the paper's)")
+    _snr_db_option(sp)
+    sp.add_argument("--seed", type=_seed, default=0, help="run i uses noise seed SEED + i (default 0)")
     sp.add_argument("--out", required=True, help="output folder; a stopped study there is resumed")
     sp.add_argument("--force", action="store_true", help="discard a study with other settings in --out")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -447,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("view", help="open a .rrd recording in the Rerun viewer")
     sp.add_argument("file", help="the .rrd file")
     sp.add_argument("--web", action="store_true", help="serve the web viewer (127.0.0.1 only) instead of a window")
-    sp.add_argument("--port", type=_pos_int, default=9090, help="web viewer port (default 9090)")
+    sp.add_argument("--port", type=_port, default=9090, help="web viewer port (default 9090)")
     sp.set_defaults(func=_cmd_view)
 
     sp = sub.add_parser("reproduce", help="run the numbered notebooks: every figure and number of the paper")
@@ -499,11 +519,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MpcGraphError as exc:
         print(f"{prog}: error: {_flag_wording(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # a result that could not be written (full disk, file-size limit)
+        print(f"{prog}: error: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP during a study
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"{prog}: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,6 +13,7 @@ command line words them as its flags (see :class:`mpcgraph_lib.errors.MpcGraphEr
 
 from __future__ import annotations
 
+import errno
 import io
 import json
 import os
@@ -27,6 +28,7 @@ from .errors import ConfigError
 
 __all__ = [
     "to_jsonable",
+    "write_all",
     "write_bytes_atomic",
     "write_text_atomic",
     "write_json_atomic",
@@ -75,14 +77,32 @@ def _umask() -> int:
     return mask
 
 
-def _write_all(fd: int, data: bytes) -> None:
-    """Write every byte of ``data`` to ``fd``; a write that makes no progress is an error."""
+def write_all(fd: int, data: bytes, path: str | Path) -> None:
+    """Write every byte of ``data`` to the open file ``fd`` (a short write is retried, never ignored).
+
+    Parameters
+    ----------
+    fd : int
+        An open file descriptor.
+    data : bytes
+        What to write.
+    path : str or pathlib.Path
+        The file's name, for the error message.
+
+    Raises
+    ------
+    OSError
+        The write failed (full disk, file-size limit): ``cannot write 'path': reason``.
+    """
     view = memoryview(data)
-    while view:
-        n = os.write(fd, view)
-        if n <= 0:
-            raise OSError(28, "short write (no space left?)")
-        view = view[n:]
+    try:
+        while view:
+            n = os.write(fd, view)
+            if n <= 0:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            view = view[n:]
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {str(path)!r}: {exc.strerror}") from exc
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
@@ -111,10 +131,10 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     try:
         try:
             os.chmod(tmp, 0o666 & ~_umask())
-            _write_all(fd, data)
+            write_all(fd, data, path)
             os.fsync(fd)
             if os.fstat(fd).st_size != len(data):
-                raise OSError(5, f"wrote {os.fstat(fd).st_size} of {len(data)} bytes")
+                raise OSError(errno.EIO, f"cannot write {str(path)!r}: {os.fstat(fd).st_size} of {len(data)} bytes")
         finally:
             os.close(fd)
         os.replace(tmp, path)

@@ -42,6 +42,7 @@ __all__ = [
     "closed_loop_cost",
     "OUTCOMES",
     "RECT_TOL",
+    "MAX_SNR_DB",
     "VIOLATION_TOL",
 ]
 
@@ -53,6 +54,10 @@ RECT_TOL = 1e-3
 #: predicts with one RK4 step per interval while the plant takes ten, so an active bound can be
 #: exceeded by O(1e-4) between what was predicted and what happened.
 VIOLATION_TOL = 1e-3
+
+#: Largest SNR magnitude in dB (:class:`ActuatorNoise`): 10^30 either way is noise-free or
+#: pure noise for any thrust, and far from float overflow (10^308).
+MAX_SNR_DB = 300.0
 
 #: Possible values of :attr:`Run.reason`.
 OUTCOMES = ("goal", "collision", "left_workspace", "timeout", "solver")
@@ -141,7 +146,8 @@ class ActuatorNoise:
     saturation : float
         Applied forces are clipped to ``[-saturation, saturation]`` N.
     snr_db : bool
-        Read ``snr`` in dB (MATLAB ``awgn`` convention).
+        Read ``snr`` in dB (MATLAB ``awgn`` convention): 0 dB is an SNR of 1, negative values
+        mean more noise than signal; at most :data:`MAX_SNR_DB` in magnitude.
     power : str
         ``"pooled"``: one noise power for all thrusters, ``mean(F_cmd^2) / SNR`` (N^2);
         ``"per-thruster"``: thruster ``j`` gets ``F_cmd[j]^2 / SNR``.
@@ -164,10 +170,18 @@ class ActuatorNoise:
             except (TypeError, ValueError):
                 number = math.nan
             if isinstance(value, bool) or not math.isfinite(number):
-                raise ConfigError(f"{name} must be a finite number, got {value!r}")
+                raise ConfigError(f"{name} must be a finite number, got {value!r}", arguments=(name,))
             object.__setattr__(self, name, number)
         if not self.snr_db and self.snr <= 0:
-            raise ConfigError(f"snr must be a positive number (linear power ratio), got {self.snr!r}")
+            raise ConfigError(
+                f"snr must be a positive number (linear power ratio), got {self.snr!r}", arguments=("snr",)
+            )
+        if self.snr_db and abs(self.snr) > MAX_SNR_DB:
+            raise ConfigError(
+                f"snr in dB must lie in [-{MAX_SNR_DB:g}, {MAX_SNR_DB:g}] (beyond, 10^(snr/10) is no usable "
+                f"power ratio), got {self.snr!r}",
+                arguments=("snr",),
+            )
         if self.saturation <= 0:
             raise ConfigError(f"saturation must be a positive number of newtons, got {self.saturation!r}")
         if self.power not in NOISE_POWER:

@@ -101,21 +101,21 @@ def test_montecarlo_runs_minus_three(tmp_path, capsys):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("snr", ["-1", "nan"])
-def test_montecarlo_snr_not_positive_or_nan(snr, tmp_path, capsys):
+@pytest.mark.parametrize("snr, shown", [("-1", "-1.0"), ("nan", "'nan'")])
+def test_montecarlo_snr_not_positive_or_nan(snr, shown, tmp_path, capsys):
     out = tmp_path / "study"
     code = run(
         ["montecarlo", "--scenario", "fully-actuated", "--runs", "2", "--snr", snr, "--out", str(out), "--quiet"]
     )
-    assert_user_error(capsys, code, "--snr", f"'{snr}'")
+    assert_user_error(capsys, code, "--snr", shown)
     assert not out.exists()
 
 
-@pytest.mark.parametrize("snr", ["0", "-1", "nan"])
-def test_run_snr_not_positive_or_nan(snr, tmp_path, capsys, no_nmpc):
+@pytest.mark.parametrize("snr, shown", [("0", "0.0"), ("-1", "-1.0"), ("nan", "'nan'")])
+def test_run_snr_not_positive_or_nan(snr, shown, tmp_path, capsys, no_nmpc):
     out = tmp_path / "out"
     code = run(["run", "--scenario", "fully-actuated", f"--snr={snr}", "--out", str(out)])
-    assert_user_error(capsys, code, "--snr", f"'{snr}'")
+    assert_user_error(capsys, code, "--snr", shown)
     assert not out.exists()
 
 

@@ -235,7 +235,7 @@ def test_interrupted_cli_study_is_consistent_and_resumes(reference, tmp_path):
             proc.kill()
     # exit 130 (the shell's code for SIGINT), one line, no traceback, promptly
     assert proc.returncode == 130, (proc.returncode, stderr)
-    assert stderr == "mpcgraph montecarlo: interrupted\n", stderr
+    assert stderr == "mpcgraph montecarlo: interrupted (SIGINT)\n", stderr
     assert "Traceback" not in stdout
     assert stop_s < 15, f"took {stop_s:.1f} s to stop"
     # no worker is left running after the command returned

@@ -187,8 +187,22 @@ def test_dask_task_keys_tell_studies_apart(monkeypatch):
         def close(self):
             pass
 
-    monkeypatch.setattr(dd, "Client", FakeClient)
-    monkeypatch.setattr(dd, "as_completed", iter)
+    class Completed:
+        """as_completed: hands out the futures in order, taking more as they are added."""
+
+        def __init__(self, futures):
+            self.futures = list(futures)
+
+        def add(self, future):
+            self.futures.append(future)
+
+        def __iter__(self):
+            while self.futures:
+                # bounded memory: never more tasks in flight than a few per worker thread
+                assert len(self.futures) <= montecarlo.IN_FLIGHT_PER_WORKER * 3
+                yield self.futures.pop(0)
+
+    monkeypatch.setattr(dd, "as_completed", Completed)
     studies = [
         StudyConfig(FAST, 1.0),
         StudyConfig(FAST, 1.0, snr_db=True),
@@ -200,9 +214,9 @@ def test_dask_task_keys_tell_studies_apart(monkeypatch):
     for cfg in studies:
         info: dict = {}
         submitted.clear()
-        rows = list(montecarlo._dask_results([0, 1, 2], cfg, "tcp://127.0.0.1:1", info))
-        assert [r["seed"] for r in rows] == [0, 1, 2] and info["workers"] == 3
-        assert len(set(submitted)) == 3
+        rows = list(montecarlo._dask_results(iter(range(20)), cfg, FakeClient("tcp://127.0.0.1:1"), info))
+        assert [r["seed"] for r in rows] == list(range(20)) and info["workers"] == 3
+        assert len(set(submitted)) == 20
         keys.append(list(submitted))
     for seed in range(3):
         assert len({k[seed] for k in keys}) == len(studies), [k[seed] for k in keys]
@@ -448,7 +462,12 @@ def cli(argv: list[str]) -> int:
         (["--runs", "0"], "'0'"),
         (["--runs", "-2"], "'-2'"),
         (["--runs", "3", "--workers", "0"], "'0'"),
-        (["--runs", "3", "--snr", "0"], "'0'"),
+        (["--runs", "3", "--snr", "0"], "--snr must be a positive number (linear power ratio), got 0.0"),
+        (["--runs", "3", "--snr", "4000", "--snr-db"], "got 4000.0"),
+        (["--runs", "3", "--scheduler", "not a url"], "--scheduler must be an address"),
+        (["--runs", "3", "--seed", "1e300"], "'1e300'"),
+        (["--runs", "3", "--seed", str(2**63 - 2)], "--seed must be an integer in [0, 9223372036854775805]"),
+        (["--runs", "1000000000"], "--runs must be an integer in [1, 100000]"),
         (["--runs", "3", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
     ],
 )
