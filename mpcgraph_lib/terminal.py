@@ -205,6 +205,22 @@ def is_stabilizable(A: np.ndarray, B: np.ndarray) -> bool:
     return all(lam.real < -1e-9 for lam in pbh_uncontrollable_modes(A, B))
 
 
+#: A bound closer to the rest point than this fraction of its range (a forward-only thruster
+#: with ``F_min = 0``, a speed bound of ~0) leaves no terminal region around the target.
+REST_MARGIN_FRAC = 1e-6
+
+
+def _rest_on_a_bound(vessel: Vessel) -> str | None:
+    """The bound that the rest point (F = 0, u = r = 0) lies on or next to, as text, or None."""
+    b = vessel.bounds
+    for lo, hi, unit in (("F_min", "F_max", "N"), ("u_min", "u_max", "m/s"), ("r_min", "r_max", "rad/s")):
+        vlo, vhi = getattr(b, lo), getattr(b, hi)
+        for name, value in ((lo, vlo), (hi, vhi)):
+            if abs(value) <= REST_MARGIN_FRAC * (vhi - vlo):
+                return f"{name} = {value:g} {unit}"
+    return None
+
+
 def _alpha_1(P: np.ndarray, K: np.ndarray, vessel: Vessel) -> float:
     b = vessel.bounds
     Pinv = np.linalg.inv(P)
@@ -329,7 +345,8 @@ def terminal_ingredients(
     Raises
     ------
     NoTerminalIngredients
-        If the linearisation at rest is not stabilizable.
+        If the linearisation at rest is not stabilizable, or the rest point lies on an input
+        or speed bound (``F_min = 0``, a speed bound of about 0; see :data:`REST_MARGIN_FRAC`).
     """
     Q = np.diag(Q) if np.ndim(Q) == 1 else np.asarray(Q, dtype=float)
     R = np.diag(R) if np.ndim(R) == 1 else np.asarray(R, dtype=float)
@@ -342,6 +359,12 @@ def terminal_ingredients(
             f"vessel {vessel.name!r}: linearisation at rest is not stabilizable "
             f"(PBH rank test fails at eigenvalue {bad[0].real:.3g}{bad[0].imag:+.3g}j), "
             "so no LQR terminal cost or terminal region exists"
+        )
+    on_bound = _rest_on_a_bound(vessel)
+    if on_bound is not None:
+        raise NoTerminalIngredients(
+            f"vessel {vessel.name!r}: the rest point lies on the bound {on_bound} (a forward-only "
+            "thruster or a zero speed bound), so no terminal region around the target exists"
         )
     settings = dict(
         kappa_frac=kappa_frac,

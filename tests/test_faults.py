@@ -164,19 +164,18 @@ def test_killed_local_worker_is_replaced_and_every_seed_done_once(reference, tmp
 def test_failure_in_the_main_process_stops_the_workers(tmp_path, monkeypatch):
     """A disk that fills up while results are saved: the error reaches the caller, the pool's
     workers are ended at once (not left running until the exception is garbage-collected), and
-    the results file holds only complete lines."""
+    nothing the study created is left behind (no run had finished)."""
     out = tmp_path / "full"
 
     def disk_full(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(montecarlo, "_save_path", disk_full)
+    monkeypatch.setattr(montecarlo, "write_npy_atomic", disk_full)
     before = pool_workers(os.getpid())
     with pytest.raises(OSError, match="No space left"):
         run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
     wait_for(lambda: not (pool_workers(os.getpid()) - before), 5, "the pool workers to end")
-    assert (out / "results.csv").read_text() == ",".join(COLUMNS) + "\n"
-    assert not (out / "summary.json").exists()
+    assert not out.exists()
 
 
 # ---------------------------------------------------------------------------------------
