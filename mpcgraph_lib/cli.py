@@ -133,7 +133,7 @@ def _cmd_maps(args: argparse.Namespace) -> int:
 
 
 def _cmd_map_import(args: argparse.Namespace) -> int:
-    from .outputs import write_text_atomic
+    from .files import write_text_atomic
     from .shoreline import import_shoreline, parse_scale
 
     out = _check_out_file(args.out, args.force)
