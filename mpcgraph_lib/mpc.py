@@ -20,20 +20,24 @@ Chen–Allgöwer terminal weight where it exists (fully actuated vessel) and
 ``terminal_scale * Q`` otherwise.
 
 The problem is built once per vessel and configuration, parametric in the state, the
-rectangle, the target pose and the terminal-set switch; each step warm-starts from the
-shifted previous solution.  A failed solve is reported (``success = False``) and the caller
-falls back on the shifted previous plan.
+rectangle, the target pose and the terminal-set switch (:func:`transcribe` gives the
+:class:`NodeOCP`; :class:`NodeMPC` adds the solver); each step warm-starts from the shifted
+previous solution, a :class:`WarmStart` that the caller carries from one solve to the next
+(the NodeMPC itself does not change, so one serves every run).  A failed solve is reported
+(``success = False``) and the caller falls back on the shifted previous plan.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import hashlib
 import math
 import os
 import shutil
 import subprocess
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -41,28 +45,12 @@ import numpy as np
 from .errors import ConfigError
 from .resources import cache_dir
 from .terminal import TerminalIngredients
-from .vessels import CASADI, Vessel, rk4_step, state_derivative
+from .vessels import CASADI, Vessel, discrete_step, error_state
 
-__all__ = ["MPCConfig", "MPCResult", "NodeMPC", "SOLVERS", "wrap_angle", "compile_cached"]
+__all__ = ["MPCConfig", "MPCResult", "WarmStart", "NodeOCP", "NodeMPC", "SOLVERS", "transcribe", "compile_cached"]
 
 #: Solver configurations understood by :class:`NodeMPC`.
 SOLVERS = ("rti", "ipopt")
-
-
-def wrap_angle(a: Any) -> Any:
-    """Wrap angles to [-pi, pi).
-
-    Parameters
-    ----------
-    a : float or array
-        Angles in rad.
-
-    Returns
-    -------
-    ndarray
-        The same angles in [-pi, pi) rad.
-    """
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 @dataclass(frozen=True)
@@ -176,6 +164,30 @@ class MPCConfig:
         return np.asarray(self.Q, dtype=float), np.asarray(R, dtype=float)
 
 
+@dataclass(frozen=True)
+class WarmStart:
+    """What the NMPC carries from one sample to the next within a run (the run owns it).
+
+    Attributes
+    ----------
+    w : ndarray or None
+        Decision vector of the last accepted plan (see :class:`NodeOCP`); ``None`` before the
+        first accepted solve.
+    lam_x : ndarray or None
+        Multipliers of the bounds on ``w`` of that plan (IPOPT only).
+    lam_g : ndarray or None
+        Multipliers of the constraints ``g`` of that plan.
+    p : ndarray or None
+        Parameters of the last solve, accepted or not (the real-time iteration runs more SQP
+        iterations when the node, i.e. ``p[6:]``, changed).
+    """
+
+    w: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+    p: np.ndarray | None = None
+
+
 @dataclass
 class MPCResult:
     """Outcome of one NMPC solve.
@@ -198,6 +210,13 @@ class MPCResult:
         Largest constraint slack in the plan (0 when all softened constraints hold).
     iterations : int
         Solver iterations.
+    warm : WarmStart or None
+        The warm start for the next sample (pass it to the next :meth:`NodeMPC.solve`); ``None``
+        from a result not made by :meth:`NodeMPC.solve`.
+    robust_qp_calls : int
+        QPs of this solve that needed the robust HPIPM settings (real-time iteration).
+    rescued : bool
+        Whether the real-time iteration failed and IPOPT solved the full NLP instead.
     """
 
     F: np.ndarray
@@ -208,13 +227,228 @@ class MPCResult:
     solve_s: float
     slack_max: float
     iterations: int = 0
+    warm: WarmStart | None = None
+    robust_qp_calls: int = 0
+    rescued: bool = False
+
+
+@dataclass(frozen=True)
+class NodeOCP:
+    """The NMPC's optimal-control problem, transcribed once per vessel and configuration.
+
+    Multiple shooting with the decision vector ordered by stage, ``w = [x_0, u_0, x_1, u_1, ...,
+    x_N]`` with ``u_k = [F_k, s_k]`` (thrust and the stage's slacks), and the constraints by
+    stage, ``g = [gap_0, con_0, gap_1, con_1, ...]`` with ``gap_k = x_{k+1} - F(x_k, u_k)`` and
+    ``con_k`` written in ``(x_k, u_k)`` only, so that HPIPM detects the optimal-control structure.
+    The parameters are ``p = [x_0 (6), rect (4), ref (2), psi_t, use_terminal_set]``.
+
+    Attributes
+    ----------
+    nlp : dict
+        CasADi problem ``{"x": w, "p": p, "f": J, "g": g}`` (SX).
+    lbw, ubw : ndarray
+        Bounds on ``w`` (thrust in N, slacks >= 0, states free).
+    lbg, ubg : ndarray
+        Bounds on ``g``.
+    x_idx : (N+1, 6) int ndarray
+        Where the states of each stage are in ``w``.
+    F_idx : (N, m) int ndarray
+        Where the thrusts of each stage are in ``w``.
+    s_idx : int ndarray
+        Where the slacks are in ``w``.
+    w_shift, g_shift : int ndarray
+        Index maps moving stage ``k+1`` of ``w`` (of ``g``) to stage ``k`` (warm-start shift).
+    step : casadi.Function
+        The prediction model ``x_{k+1} = step(x_k, F_k)`` (:func:`~mpcgraph_lib.vessels.discrete_step`).
+    rollout : casadi.Function
+        ``(x_0, [F_0 .. F_{N-1}]) -> [x_1 .. x_N]`` under ``step``.
+    P : (6, 6) ndarray
+        Terminal weight.
+    alpha : float or None
+        Terminal-region level (``None``: no terminal set).
+    """
+
+    nlp: dict[str, Any]
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    x_idx: np.ndarray
+    F_idx: np.ndarray
+    s_idx: np.ndarray
+    w_shift: np.ndarray
+    g_shift: np.ndarray
+    step: Any
+    rollout: Any
+    P: np.ndarray
+    alpha: float | None
+
+    @property
+    def n_w(self) -> int:
+        """Number of decision variables."""
+        return len(self.lbw)
+
+    @property
+    def n_g(self) -> int:
+        """Number of constraints."""
+        return len(self.lbg)
 
 
 @dataclass
-class _Warm:
+class _Blocks:
+    """The pieces of ``w`` and ``g`` with their bounds and (stage, slot) labels, stage by stage."""
+
+    w: list[Any] = field(default_factory=list)
+    g: list[Any] = field(default_factory=list)
+    lbw: list[float] = field(default_factory=list)
+    ubw: list[float] = field(default_factory=list)
+    lbg: list[float] = field(default_factory=list)
+    ubg: list[float] = field(default_factory=list)
+    # labels (stage, slot) of every entry of w and g: the warm-start shift maps stage k+1 to k
+    w_lab: list[tuple[int, int]] = field(default_factory=list)
+    g_lab: list[tuple[int, int]] = field(default_factory=list)
+
+    def add_w(self, k: int, v: Any, lb: list[float], ub: list[float]) -> None:
+        slot = sum(1 for kk, _ in self.w_lab if kk == k)
+        self.w.append(v)
+        self.lbw += lb
+        self.ubw += ub
+        self.w_lab += [(k, slot + j) for j in range(len(lb))]
+
+    def add_g(self, k: int, slot: int, g: Any, lb: list[float], ub: list[float]) -> None:
+        self.g.append(g)
+        self.lbg += lb
+        self.ubg += ub
+        self.g_lab += [(k, slot + j) for j in range(len(lb))]
+
+
+# slots of a stage's constraints in g (stage 0 alone has the initial-state pin)
+_GAP, _PIN, _BOX, _TERMINAL = 0, 6, 12, 20
+
+
+def _terminal_weight(cfg: MPCConfig, terminal: TerminalIngredients | None, Qd: np.ndarray) -> tuple[Any, Any]:
+    if cfg.terminal == "lqr" and terminal is not None:
+        return terminal.P, terminal.alpha
+    return cfg.terminal_scale * np.diag(Qd), None
+
+
+def transcribe(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None = None) -> NodeOCP:
+    """Transcribe the NMPC of the module docstring into a :class:`NodeOCP` (multiple shooting).
+
+    Parameters
+    ----------
+    vessel : Vessel
+        Prediction model and bounds.
+    config : MPCConfig
+        Horizon, weights, margins.
+    terminal : TerminalIngredients or None, optional
+        Chen–Allgöwer ingredients; ``None`` uses ``terminal_scale * Q`` and no terminal set.
+
+    Returns
+    -------
+    NodeOCP
+    """
+    import casadi as ca
+
+    cfg = config
+    N, nF, nx = cfg.horizon, vessel.n_thrusters, 6
+    Qd, Rd = cfg.weights(vessel)
+    P, alpha = _terminal_weight(cfg, terminal, Qd)
+    use_set = alpha is not None and cfg.terminal_set
+    xs, Fs = ca.SX.sym("x", nx), ca.SX.sym("F", nF)
+    step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
+    p = ca.SX.sym("p", nx + 4 + 3 + 1)
+    Q, R = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd))
+    blocks = _Blocks()
+    J = 0
+    X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+    for k in range(N):
+        terminal_set = use_set and k == N - 1
+        U = ca.SX.sym(f"u{k}", nF + 2 + (1 if terminal_set else 0))
+        Fk = U[:nF]
+        blocks.add_w(k, X[k], [-ca.inf] * nx, [ca.inf] * nx)
+        blocks.add_w(
+            k,
+            U,
+            [vessel.bounds.F_min] * nF + [0.0] * (U.numel() - nF),
+            [vessel.bounds.F_max] * nF + [ca.inf] * (U.numel() - nF),
+        )
+        ek = error_state(X[k], p[10:12], p[12], CASADI)
+        J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
+        J += cfg.soft_l1 * (U[nF] + U[nF + 1]) + cfg.soft_l2 * (U[nF] ** 2 + U[nF + 1] ** 2)
+        xn = step(X[k], Fk)
+        blocks.add_g(k, _GAP, X[k + 1] - xn, [0.0] * nx, [0.0] * nx)
+        if k == 0:
+            blocks.add_g(k, _PIN, X[0] - p[0:6], [0.0] * nx, [0.0] * nx)
+        blocks.add_g(k, _BOX, _box_constraints(vessel, cfg, xn, p[6:10], U[nF], U[nF + 1]), [0.0] * 8, [ca.inf] * 8)
+        if terminal_set:
+            sT = U[nF + 2]
+            eN = error_state(xn, p[10:12], p[12], CASADI)
+            # soft terminal region (10), active only when p[13] = 1 (goal node)
+            blocks.add_g(k, _TERMINAL, p[13] * (ca.mtimes([eN.T, ca.DM(P), eN]) - alpha) - sT, [-ca.inf], [0.0])
+            J += cfg.soft_l1 * sT + cfg.soft_l2 * sT**2
+    blocks.add_w(N, X[N], [-ca.inf] * nx, [ca.inf] * nx)
+    eN = error_state(X[N], p[10:12], p[12], CASADI)
+    J += ca.mtimes([eN.T, ca.DM(P), eN])
+    return _ocp(blocks, {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}, step, N, nF, P, alpha)
+
+
+def _box_constraints(vessel: Vessel, cfg: MPCConfig, xn: Any, rect: Any, sp: Any, sv: Any) -> Any:
+    """Soft rectangle (20a) and surge / yaw-rate bounds (20b-c) on ``x_{k+1}``, each ``>= 0``.
+
+    Two slacks per stage: ``sp`` (m) shared by the four rectangle sides, ``sv`` shared by the
+    surge (m/s) and yaw-rate (rad/s) bounds -- an exact L1 penalty on the stage's largest
+    violation of each kind, with nF + 2 QP inputs per stage instead of nF + 4.
+    """
+    import casadi as ca
+
+    b = vessel.bounds
+    mp, mu, mr = cfg.margin
+    return ca.vertcat(
+        xn[0] + sp - rect[0] - mp,
+        rect[2] - mp - xn[0] + sp,
+        xn[1] + sp - rect[1] - mp,
+        rect[3] - mp - xn[1] + sp,
+        xn[3] + sv - b.u_min - mu,
+        b.u_max - mu - xn[3] + sv,
+        xn[5] + sv - b.r_min - mr,
+        b.r_max - mr - xn[5] + sv,
+    )
+
+
+def _ocp(blocks: _Blocks, nlp: dict[str, Any], step: Any, N: int, nF: int, P: Any, alpha: Any) -> NodeOCP:
+    """The :class:`NodeOCP` of finished blocks: bounds as arrays, index and shift maps."""
+    nx, lab = 6, blocks.w_lab
+    return NodeOCP(
+        nlp=nlp,
+        lbw=np.array(blocks.lbw, dtype=float),
+        ubw=np.array(blocks.ubw, dtype=float),
+        lbg=np.array(blocks.lbg, dtype=float),
+        ubg=np.array(blocks.ubg, dtype=float),
+        x_idx=np.array([[i for i, (k, j) in enumerate(lab) if k == kk and j < nx] for kk in range(N + 1)]),
+        F_idx=np.array([[i for i, (k, j) in enumerate(lab) if k == kk and nx <= j < nx + nF] for kk in range(N)]),
+        s_idx=np.array([i for i, (k, j) in enumerate(lab) if k < N and j >= nx + nF]),
+        w_shift=_shift_map(lab),
+        g_shift=_shift_map(blocks.g_lab),
+        step=step,
+        rollout=step.mapaccum("rollout", N),
+        P=P,
+        alpha=alpha,
+    )
+
+
+@dataclass
+class _Solution:
+    """What a solver path returns: the new decision vector, multipliers and status."""
+
     w: np.ndarray
-    lam_x: np.ndarray | None = None
-    lam_g: np.ndarray | None = None
+    lam_x: np.ndarray | None
+    lam_g: np.ndarray | None
+    success: bool
+    status: str
+    iterations: int
+    robust_qp_calls: int = 0
+    rescued: bool = False
 
 
 def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
@@ -281,12 +515,24 @@ _QP_DUAL_TOL = 1e-4
 
 
 class NodeMPC:
-    """The NMPC of one vessel and configuration, built once and reused for every node.
+    """The NMPC of one vessel and configuration, built once and reused for every node and run.
 
-    The decision vector is ordered by stage, ``w = [x_0, u_0, x_1, u_1, ..., x_N]`` with
-    ``u_k = [F_k, s_k]`` (thrust and the stage's two slacks), and the constraints by stage,
-    ``g = [gap_0, con_0, gap_1, con_1, ...]`` with ``gap_k = x_{k+1} - F(x_k, u_k)`` and ``con_k``
-    written in ``(x_k, u_k)`` only, so that HPIPM detects the optimal-control structure.
+    Construction transcribes the problem (:func:`transcribe`, kept as :attr:`ocp`) and builds the
+    configured solver path; after that the object does not change, so one NodeMPC serves every
+    run of a study.  What carries over from one sample to the next is a :class:`WarmStart`,
+    returned in every :class:`MPCResult` and owned by the caller (the closed loop keeps it in
+    the run)::
+
+        warm = None
+        for each sample:
+            res = mpc.solve(x, rect, ref, heading, warm=warm)
+            warm = res.warm
+
+    Solver paths (:data:`SOLVERS`): a path is a method ``_solve_<name>(w0, p, lam_x, lam_g,
+    switched) -> _Solution`` taking the shifted warm start (or the coasting initial guess) and
+    the parameters, listed in :attr:`_paths`; whatever it needs is built in
+    ``_build_<name>``.  :meth:`solve` does the common part around it: the parameters, the warm
+    start, timing, and the result.
 
     Parameters
     ----------
@@ -302,133 +548,23 @@ class NodeMPC:
     def __init__(
         self, vessel: Vessel, config: MPCConfig | None = None, terminal: TerminalIngredients | None = None
     ) -> None:
-        import casadi as ca
-
         cfg = config or MPCConfig()
         cfg.validate(vessel)
         self.vessel, self.config, self.terminal = vessel, cfg, terminal
-        N, nF, nx = cfg.horizon, vessel.n_thrusters, 6
-        Qd, Rd = cfg.weights(vessel)
-        if cfg.terminal == "lqr" and terminal is not None:
-            P, alpha = terminal.P, terminal.alpha
-        else:
-            P, alpha = cfg.terminal_scale * np.diag(Qd), None
-        use_set = alpha is not None and cfg.terminal_set
-        self.P, self.alpha = P, alpha
-        b = vessel.bounds
-        xs = ca.SX.sym("x", nx)
-        Fs = ca.SX.sym("F", nF)
-        f = lambda xx, FF: state_derivative(vessel, xx, FF, CASADI)  # noqa: E731
-        step = ca.Function("step", [xs, Fs], [rk4_step(f, xs, Fs, cfg.dt, cfg.rk4_substeps)])
-        self._step = step
-        self._rollout = step.mapaccum("rollout", N)  # (x0, F_0..F_{N-1}) -> x_1..x_N
-        p = ca.SX.sym("p", nx + 4 + 3 + 1)
-        x0, rect, tgt, use_T = p[0:6], p[6:10], p[10:13], p[13]
-        c, s = ca.cos(tgt[2]), ca.sin(tgt[2])
-
-        def err(xk: Any) -> Any:
-            dx, dy = xk[0] - tgt[0], xk[1] - tgt[1]
-            return ca.vertcat(c * dx + s * dy, -s * dx + c * dy, xk[2] - tgt[2], xk[3], xk[4], xk[5])
-
-        Q, R, Pm = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd)), ca.DM(P)
-        mp, mu, mr = cfg.margin
-        w_parts, g_parts = [], []
-        lbw: list[float] = []
-        ubw: list[float] = []
-        lbg: list[float] = []
-        ubg: list[float] = []
-        # labels (stage, slot) of every entry of w and g: the warm-start shift maps stage k+1 to k
-        w_lab: list[tuple[int, int]] = []
-        g_lab: list[tuple[int, int]] = []
-        J = 0
-        X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
-        self._sl = {}
-        for k in range(N):
-            nu_k = nF + 2 + (1 if (use_set and k == N - 1) else 0)
-            U = ca.SX.sym(f"u{k}", nu_k)
-            Fk, sp, sv = U[:nF], U[nF], U[nF + 1]
-            w_parts += [X[k], U]
-            lbw += [-ca.inf] * nx + [b.F_min] * nF + [0.0] * (nu_k - nF)
-            ubw += [ca.inf] * nx + [b.F_max] * nF + [ca.inf] * (nu_k - nF)
-            w_lab += [(k, j) for j in range(nx + nu_k)]
-            ek = err(X[k])
-            J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
-            J += cfg.soft_l1 * (sp + sv) + cfg.soft_l2 * (sp**2 + sv**2)
-            xn = step(X[k], Fk)
-            g_parts.append(X[k + 1] - xn)
-            lbg += [0.0] * nx
-            ubg += [0.0] * nx
-            con = []
-            if k == 0:
-                con.append(X[0] - x0)
-                lbg += [0.0] * nx
-                ubg += [0.0] * nx
-            # soft rectangle (20a) and surge / yaw-rate bounds (20b-c) on x_{k+1} = F(x_k, F_k)
-            # two slacks per stage: sp (m) shared by the four rectangle sides, sv shared by the
-            # surge (m/s) and yaw-rate (rad/s) bounds -- an exact L1 penalty on the stage's largest
-            # violation of each kind, with nF + 2 QP inputs per stage instead of nF + 4
-            con += [
-                xn[0] + sp - rect[0] - mp,
-                rect[2] - mp - xn[0] + sp,
-                xn[1] + sp - rect[1] - mp,
-                rect[3] - mp - xn[1] + sp,
-                xn[3] + sv - b.u_min - mu,
-                b.u_max - mu - xn[3] + sv,
-                xn[5] + sv - b.r_min - mr,
-                b.r_max - mr - xn[5] + sv,
-            ]
-            lbg += [0.0] * 8
-            ubg += [ca.inf] * 8
-            if use_set and k == N - 1:
-                sT = U[nF + 2]
-                eN = err(xn)
-                # soft terminal region (10), active only when use_T = 1 (goal node)
-                con.append(use_T * (ca.mtimes([eN.T, Pm, eN]) - alpha) - sT)
-                lbg.append(-ca.inf)
-                ubg.append(0.0)
-                J += cfg.soft_l1 * sT + cfg.soft_l2 * sT**2
-            g_parts += con
-            n_con = nx + (nx if k == 0 else 0) + 8 + (1 if (use_set and k == N - 1) else 0)
-            g_lab += [(k, j + (0 if k == 0 else (nx if j >= nx else 0))) for j in range(n_con)]
-        w_parts.append(X[N])
-        lbw += [-ca.inf] * nx
-        ubw += [ca.inf] * nx
-        w_lab += [(N, j) for j in range(nx)]
-        eN = err(X[N])
-        J += ca.mtimes([eN.T, Pm, eN])
-        w = ca.vertcat(*w_parts)
-        g = ca.vertcat(*g_parts)
-        self._lbw, self._ubw = np.array(lbw, dtype=float), np.array(ubw, dtype=float)
-        self._lbg, self._ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
-        self._nw, self._ng = int(w.shape[0]), int(g.shape[0])
-        self._w_shift = _shift_map(w_lab)
-        self._g_shift = _shift_map(g_lab)
-        # where the pieces of each stage live in w
-        self._x_idx = np.array([[i for i, (k, j) in enumerate(w_lab) if k == kk and j < nx] for kk in range(N + 1)])
-        self._F_idx = np.array(
-            [[i for i, (k, j) in enumerate(w_lab) if k == kk and nx <= j < nx + nF] for kk in range(N)]
-        )
-        self._s_idx = np.array([i for i, (k, j) in enumerate(w_lab) if k < N and j >= nx + nF])
-        nlp = {"x": w, "p": p, "f": J, "g": g}
+        #: the transcribed problem
+        self.ocp = transcribe(vessel, cfg, terminal)
+        self.P, self.alpha = self.ocp.P, self.ocp.alpha
         self.solver_name = cfg.solver
-        self._make_solver(nlp)
-        self._warm: _Warm | None = None
-        self._last_p: np.ndarray | None = None
-        #: QPs that needed the robust HPIPM settings, and RTI steps rescued by IPOPT (diagnostics)
-        self.robust_qp_calls = 0
-        self.rescues = 0
+        self._paths = {"rti": self._solve_rti, "ipopt": self._solve_ipopt}
+        if cfg.solver == "rti":
+            self._build_rti()
 
     # -- solver construction ---------------------------------------------------------------
-    def _make_solver(self, nlp: dict[str, Any]) -> None:
+    def _build_rti(self) -> None:
+        """Real-time iteration: the compiled Gauss–Newton linearisation and the HPIPM QP solvers."""
         import casadi as ca
 
-        self._nlp = nlp
-        self._ipopt: Any = None
-        if self.config.solver == "ipopt":
-            self._solver = self._ipopt_solver()
-            return
-        # real-time iteration: one SQP step per sample, the QP solved by HPIPM
-        w, p, J, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+        w, p, J, g = (self.ocp.nlp[k] for k in ("x", "p", "f", "g"))
         lam = ca.SX.sym("lam", g.numel())
         L = J  # Gauss-Newton: the cost is exactly quadratic in w
         name = f"rti_{self.config.solver.replace('-', '_')}_{self.vessel.name.replace('-', '_')}"
@@ -453,16 +589,17 @@ class NodeMPC:
         The problem data then never crosses into Python, which halves the cost of an iteration
         on these small QPs.  HPIPM's return status is not visible through an embedded call, so
         the step also returns the QP's own optimality residuals (primal infeasibility of the
-        linearised constraints and the stationarity residual), which :meth:`solve` checks.
+        linearised constraints and the stationarity residual), which :meth:`_solve_rti` checks.
         """
         import casadi as ca
 
-        W = ca.MX.sym("w", self._nw)
-        Pp = ca.MX.sym("p", self._nlp["p"].numel())
-        Lam = ca.MX.sym("lam", self._ng)
+        ocp = self.ocp
+        W = ca.MX.sym("w", ocp.n_w)
+        Pp = ca.MX.sym("p", ocp.nlp["p"].numel())
+        Lam = ca.MX.sym("lam", ocp.n_g)
         H, grad, g0, A = self._lin(W, Pp, Lam)
-        lbx, ubx = ca.DM(self._lbw) - W, ca.DM(self._ubw) - W
-        lba, uba = ca.DM(self._lbg) - g0, ca.DM(self._ubg) - g0
+        lbx, ubx = ca.DM(ocp.lbw) - W, ca.DM(ocp.ubw) - W
+        lba, uba = ca.DM(ocp.lbg) - g0, ca.DM(ocp.ubg) - g0
         sol = self._qp(h=H, g=grad, a=A, lbx=lbx, ubx=ubx, lba=lba, uba=uba)
         dw, lam_a, lam_x = sol["x"], sol["lam_a"], sol["lam_x"]
         Adw = ca.mtimes(A, dw)
@@ -472,55 +609,100 @@ class NodeMPC:
         r_dual = ca.norm_inf(ca.mtimes(H, dw) + grad + ca.mtimes(A.T, lam_a) + lam_x)
         return ca.Function("rti_step", [W, Pp, Lam], [W + dw, lam_a, r_primal, r_dual])
 
-    def _ipopt_solver(self) -> Any:
-        """The warm-started IPOPT solver of the full NLP (the baseline, and the RTI's rescue)."""
+    @functools.cached_property
+    def _ipopt(self) -> Any:
+        """The warm-started IPOPT solver of the full NLP (the baseline, and the RTI's rescue), built on first use."""
         import casadi as ca
 
-        if self._ipopt is None:
-            opts = {
-                "ipopt.print_level": 0,
-                "print_time": False,
-                "ipopt.sb": "yes",
-                "ipopt.max_iter": 200,
-                "ipopt.tol": 1e-6,
-                "ipopt.acceptable_tol": 1e-4,
-                "ipopt.warm_start_init_point": "yes",
-                "ipopt.mu_init": 1e-3,
-                "ipopt.warm_start_bound_push": 1e-6,
-                "ipopt.warm_start_mult_bound_push": 1e-6,
-                "error_on_fail": False,
-            }
-            self._ipopt = ca.nlpsol("node_mpc", "ipopt", self._nlp, opts)
-        return self._ipopt
+        opts = {
+            "ipopt.print_level": 0,
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": 200,
+            "ipopt.tol": 1e-6,
+            "ipopt.acceptable_tol": 1e-4,
+            "ipopt.warm_start_init_point": "yes",
+            "ipopt.mu_init": 1e-3,
+            "ipopt.warm_start_bound_push": 1e-6,
+            "ipopt.warm_start_mult_bound_push": 1e-6,
+            "error_on_fail": False,
+        }
+        return ca.nlpsol("node_mpc", "ipopt", self.ocp.nlp, opts)
 
+    @functools.cached_property
+    def _cost(self) -> Any:
+        import casadi as ca
+
+        return ca.Function("J", [self.ocp.nlp["x"], self.ocp.nlp["p"]], [self.ocp.nlp["f"]])
+
+    # -- solver paths ------------------------------------------------------------------------
     def _solve_ipopt(
-        self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, str, int]:
-        solver = self._ipopt_solver()
-        args = dict(x0=w0, p=p, lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
+        self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None, switched: bool = False
+    ) -> _Solution:
+        """The full NLP solved to convergence by IPOPT, warm-started (primal and, if given, dual)."""
+        ocp = self.ocp
+        args = dict(x0=w0, p=p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
         if lam_x is not None and lam_g is not None:
             args.update(lam_x0=lam_x, lam_g0=lam_g)
-        sol = solver(**args)
-        stats = solver.stats()
-        return (
-            np.array(sol["x"]).ravel(),
-            np.array(sol["lam_x"]).ravel(),
-            np.array(sol["lam_g"]).ravel(),
-            bool(stats.get("success", False)),
-            f"ipopt {stats.get('return_status', '')}",
-            int(stats.get("iter_count", 0)),
+        sol = self._ipopt(**args)
+        stats = self._ipopt.stats()
+        return _Solution(
+            w=np.array(sol["x"]).ravel(),
+            lam_x=np.array(sol["lam_x"]).ravel(),
+            lam_g=np.array(sol["lam_g"]).ravel(),
+            success=bool(stats.get("success", False)),
+            status=f"ipopt {stats.get('return_status', '')}",
+            iterations=int(stats.get("iter_count", 0)),
         )
 
-    # -- helpers ---------------------------------------------------------------------------
+    def _solve_rti(
+        self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None, switched: bool = False
+    ) -> _Solution:
+        """Real-time iteration: ``rti_iterations`` SQP steps (``rti_switch_iterations`` after a
+        node switch), each by the fused step, retried by robust HPIPM when its QP is not solved
+        to tolerance; if that fails too, the rescue by IPOPT."""
+        n_it = self.config.rti_switch_iterations if switched else self.config.rti_iterations
+        wv, lam = w0, (lam_g if lam_g is not None else np.zeros(self.ocp.n_g))
+        robust = 0
+        for _ in range(n_it):
+            w_new, lam_new, r_p, r_d = self._rti(wv, p, lam)
+            if float(r_p) <= _QP_PRIMAL_TOL and float(r_d) <= _QP_DUAL_TOL:
+                wv, lam = np.array(w_new).ravel(), np.array(lam_new).ravel()
+                continue
+            robust += 1
+            step = self._robust_iteration(wv, p, lam)
+            if isinstance(step, str):
+                return self._rescue(w0, p, robust)
+            wv, lam = step
+        return _Solution(wv, None, lam, True, "hpipm ok", n_it, robust_qp_calls=robust)
+
+    def _robust_iteration(self, wv: np.ndarray, p: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | str:
+        """The SQP step's QP again, by robust HPIPM with its status: the new ``(w, lam)``, or the failed status."""
+        ocp = self.ocp
+        H, gf, g0, A = self._lin(wv, p, lam)
+        g0 = np.array(g0).ravel()
+        sol = self._qp_robust(h=H, g=gf, a=A, lbx=ocp.lbw - wv, ubx=ocp.ubw - wv, lba=ocp.lbg - g0, uba=ocp.ubg - g0)
+        st = self._qp_robust.stats()
+        if not st.get("success", False):
+            return f"hpipm status {st.get('return_status', '')}"
+        return wv + np.array(sol["x"]).ravel(), np.array(sol["lam_a"]).ravel()
+
+    def _rescue(self, w0: np.ndarray, p: np.ndarray, robust: int) -> _Solution:
+        """A failed real-time iteration: the full NLP by IPOPT, warm-started from the shifted plan."""
+        sol = self._solve_ipopt(w0, p, None, None)
+        return dataclasses.replace(sol, lam_x=None, robust_qp_calls=robust, rescued=True)
+
+    # -- warm start ------------------------------------------------------------------------
     def _unpack(self, wv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return wv[self._x_idx], wv[self._F_idx], wv[self._s_idx]
+        return wv[self.ocp.x_idx], wv[self.ocp.F_idx], wv[self.ocp.s_idx]
 
     def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
         """Zero thrust and the prediction model's coasting response from the measured state."""
-        w = np.zeros(self._nw)
-        w[self._x_idx[0]] = x0
-        X = np.array(self._rollout(x0, np.zeros((self.vessel.n_thrusters, self.config.horizon)))).T
-        w[self._x_idx[1:]] = X if np.all(np.isfinite(X)) else x0
+        ocp = self.ocp
+        w = np.zeros(ocp.n_w)
+        w[ocp.x_idx[0]] = x0
+        X = np.array(ocp.rollout(x0, np.zeros((self.vessel.n_thrusters, self.config.horizon)))).T
+        w[ocp.x_idx[1:]] = X if np.all(np.isfinite(X)) else x0
         return w
 
     def _shift(self, w: np.ndarray, x0: np.ndarray) -> np.ndarray:
@@ -531,23 +713,61 @@ class NodeMPC:
         so that the guess stays dynamically consistent: without this, IPOPT and the QP of the
         real-time iteration often fail after a noise kick.
         """
-        out = w[self._w_shift]
-        predicted = out[self._x_idx[0]]
-        out[self._x_idx[0]] = x0
+        ocp = self.ocp
+        out = w[ocp.w_shift]
+        predicted = out[ocp.x_idx[0]]
+        out[ocp.x_idx[0]] = x0
         if np.max(np.abs(predicted - x0)) > 1e-2:  # m, rad, m/s, rad/s: well above model mismatch
-            X = np.array(self._rollout(x0, out[self._F_idx].T)).T
+            X = np.array(ocp.rollout(x0, out[ocp.F_idx].T)).T
             if np.all(np.isfinite(X)):
-                out[self._x_idx[1:]] = X
+                out[ocp.x_idx[1:]] = X
         return out
 
-    def reset(self) -> None:
-        """Forget the warm start (call at the start of every mission)."""
-        self._warm = None
-        self._last_p = None
+    def _guess(self, x: np.ndarray, warm: WarmStart | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Primal and dual starting point: the shifted warm start, or the coasting guess without one."""
+        if warm is None or warm.w is None:
+            return self._initial_guess(x), None, None
+        lam_x = warm.lam_x[self.ocp.w_shift] if warm.lam_x is not None else None
+        lam_g = warm.lam_g[self.ocp.g_shift] if warm.lam_g is not None else None
+        return self._shift(warm.w, x), lam_x, lam_g
 
-    # -- the step ----------------------------------------------------------------------------
-    def solve(
+    # -- public ------------------------------------------------------------------------------
+    def parameters(
         self, x: np.ndarray, rect: np.ndarray, ref: np.ndarray, heading: float, goal_node: bool = False
+    ) -> np.ndarray:
+        """The parameter vector ``p`` of the problem (see :class:`NodeOCP`) for a state and node.
+
+        Parameters
+        ----------
+        x : (6,) array
+            Measured state ``[x, y, psi, u, v, r]`` (m, m, rad, m/s, m/s, rad/s).
+        rect : (4,) array
+            Current node ``[xmin, ymin, xmax, ymax]`` in m.
+        ref : (2,) array
+            Target-frame origin in m.
+        heading : float
+            Target-frame heading in rad, unwrapped here to the copy nearest to ``psi``.
+        goal_node : bool, optional
+            Impose the terminal region (when the configuration has one).
+
+        Returns
+        -------
+        (14,) ndarray
+        """
+        x = np.asarray(x, dtype=float)
+        psi_t = float(heading + 2 * np.pi * np.round((x[2] - heading) / (2 * np.pi)))  # nearest copy
+        return np.concatenate(
+            [x, np.asarray(rect, dtype=float), np.asarray(ref, dtype=float), [psi_t], [1.0 if goal_node else 0.0]]
+        )
+
+    def solve(
+        self,
+        x: np.ndarray,
+        rect: np.ndarray,
+        ref: np.ndarray,
+        heading: float,
+        goal_node: bool = False,
+        warm: WarmStart | None = None,
     ) -> MPCResult:
         """Solve the NMPC at state ``x`` for the node ``rect`` and its target frame.
 
@@ -563,89 +783,90 @@ class NodeMPC:
             Target-frame heading ``psi_t`` in rad (unwrapped here to the nearest copy of ``psi``).
         goal_node : bool, optional
             Impose the terminal region (when the configuration has one).
+        warm : WarmStart, optional
+            The previous result's :attr:`MPCResult.warm`; ``None`` at the start of a run (cold
+            start from the coasting response).
 
         Returns
         -------
         MPCResult
+            With the warm start for the next sample in ``warm``.
         """
         x = np.asarray(x, dtype=float)
-        psi_t = float(heading + 2 * np.pi * np.round((x[2] - heading) / (2 * np.pi)))  # nearest copy
-        p = np.concatenate(
-            [x, np.asarray(rect, dtype=float), np.asarray(ref, dtype=float), [psi_t], [1.0 if goal_node else 0.0]]
-        )
-        if self._warm is None:
-            w0, lam_x, lam_g = self._initial_guess(x), None, None
-        else:
-            w0 = self._shift(self._warm.w, x)
-            lam_x = self._warm.lam_x[self._w_shift] if self._warm.lam_x is not None else None
-            lam_g = self._warm.lam_g[self._g_shift] if self._warm.lam_g is not None else None
+        p = self.parameters(x, rect, ref, heading, goal_node)
+        w0, lam_x, lam_g = self._guess(x, warm)
+        switched = warm is None or warm.p is None or not np.array_equal(p[6:], warm.p[6:])
         t0 = time.perf_counter()
         try:
-            if self.config.solver == "ipopt":
-                wv, lx, lg, success, status, iters = self._solve_ipopt(w0, p, lam_x, lam_g)
-            else:
-                switched = self._last_p is None or not np.array_equal(p[6:], self._last_p[6:])
-                n_it = self.config.rti_switch_iterations if switched else self.config.rti_iterations
-                wv, lam = w0, (lam_g if lam_g is not None else np.zeros(self._ng))
-                success, status = True, ""
-                for _ in range(n_it):
-                    w_new, lam_new, r_p, r_d = self._rti(wv, p, lam)
-                    if float(r_p) <= _QP_PRIMAL_TOL and float(r_d) <= _QP_DUAL_TOL:
-                        wv, lam = np.array(w_new).ravel(), np.array(lam_new).ravel()
-                        continue
-                    # not solved to tolerance: the same QP again, by robust HPIPM with its status
-                    self.robust_qp_calls += 1
-                    H, gf, g0, A = self._lin(wv, p, lam)
-                    g0 = np.array(g0).ravel()
-                    sol = self._qp_robust(
-                        h=H, g=gf, a=A, lbx=self._lbw - wv, ubx=self._ubw - wv, lba=self._lbg - g0, uba=self._ubg - g0
-                    )
-                    st = self._qp_robust.stats()
-                    if not st.get("success", False):
-                        success, status = False, f"hpipm status {st.get('return_status', '')}"
-                        break
-                    wv = wv + np.array(sol["x"]).ravel()
-                    lam = np.array(sol["lam_a"]).ravel()
-                lx, lg = None, lam
-                status = status or "hpipm ok"
-                iters = n_it
-                if not success:
-                    # rescue: the full NLP, warm-started from the shifted plan
-                    self.rescues += 1
-                    wv, lx, lg, success, status, iters = self._solve_ipopt(w0, p, None, None)
-                    lx = None
+            sol = self._paths[self.config.solver](w0, p, lam_x, lam_g, switched)
         except RuntimeError as exc:  # e.g. NaN in the problem data
-            wv, lx, lg, success, status, iters = w0, None, None, False, f"exception: {exc}".splitlines()[0], 0
+            sol = _Solution(w0, None, None, False, f"exception: {exc}".splitlines()[0], 0)
         solve_s = time.perf_counter() - t0
-        if not np.all(np.isfinite(wv)):
-            success, status = False, f"{status} (non-finite solution)"
-        self._last_p = p
+        return self._result(sol, w0, p, warm, solve_s)
+
+    def _result(
+        self, sol: _Solution, w0: np.ndarray, p: np.ndarray, warm: WarmStart | None, solve_s: float
+    ) -> MPCResult:
+        finite = bool(np.all(np.isfinite(sol.w)))
+        success, status = sol.success and finite, sol.status if finite else f"{sol.status} (non-finite solution)"
         if success:
-            self._warm = _Warm(wv, lx, lg)
-        X, U, S = self._unpack(wv if np.all(np.isfinite(wv)) else w0)
-        slack = float(np.max(S)) if S.size else 0.0
+            nxt = WarmStart(sol.w, sol.lam_x, sol.lam_g, p)
+        else:  # keep the last good plan for the fallback
+            nxt = dataclasses.replace(warm or WarmStart(), p=p)
+        X, U, S = self._unpack(sol.w if finite else w0)
         return MPCResult(
-            F=U[0].copy(), X=X, U=U, success=success, status=status, solve_s=solve_s, slack_max=slack, iterations=iters
+            F=U[0].copy(),
+            X=X,
+            U=U,
+            success=success,
+            status=status,
+            solve_s=solve_s,
+            slack_max=float(np.max(S)) if S.size else 0.0,
+            iterations=sol.iterations,
+            warm=nxt,
+            robust_qp_calls=sol.robust_qp_calls,
+            rescued=sol.rescued,
         )
 
-    def fallback(self, x: np.ndarray) -> np.ndarray:
+    def fallback(self, x: np.ndarray, warm: WarmStart | None) -> tuple[np.ndarray, WarmStart | None]:
         """Input to apply after a failed solve: the next input of the last good plan.
 
         Parameters
         ----------
         x : (6,) array
             Current state (m, m, rad, m/s, m/s, rad/s); pinned as the first stage of the shifted plan.
+        warm : WarmStart or None
+            The run's warm start.
 
         Returns
         -------
-        (m,) ndarray
+        F : (m,) ndarray
             Thruster forces in N (zero when there is no plan yet).
+        warm : WarmStart or None
+            The warm start with the plan shifted by one stage (its multipliers dropped).
         """
-        if self._warm is None:
-            return np.zeros(self.vessel.n_thrusters)
-        self._warm = _Warm(self._shift(self._warm.w, np.asarray(x, dtype=float)))
-        _, U, _ = self._unpack(self._warm.w)
-        return U[0].copy()
+        if warm is None or warm.w is None:
+            return np.zeros(self.vessel.n_thrusters), warm
+        nxt = WarmStart(self._shift(warm.w, np.asarray(x, dtype=float)), p=warm.p)
+        _, U, _ = self._unpack(nxt.w)
+        return U[0].copy(), nxt
+
+    def objective(self, warm: WarmStart) -> float:
+        """The NLP objective ``J`` (module docstring) at a warm start's plan and parameters.
+
+        Parameters
+        ----------
+        warm : WarmStart
+            E.g. :attr:`MPCResult.warm` of an accepted solve: its plan ``w`` and parameters ``p``.
+
+        Returns
+        -------
+        float
+            The cost of the plan, slack penalties included (units of the weighted squares).
+        """
+        if warm.w is None or warm.p is None:
+            raise ValueError("warm has no plan: objective needs a WarmStart of an accepted solve")
+        return float(self._cost(warm.w, warm.p))
 
     def predict(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
         """One step of the prediction model.
@@ -662,7 +883,7 @@ class NodeMPC:
         (6,) ndarray
             The predicted state after ``dt``.
         """
-        return np.array(self._step(x, F)).ravel()
+        return np.array(self.ocp.step(x, F)).ravel()
 
 
 def _shift_map(labels: list[tuple[int, int]]) -> np.ndarray:

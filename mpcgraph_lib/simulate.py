@@ -19,23 +19,26 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from .errors import ConfigError
 from .graph import NeighborhoodGraph, build_graph, config_for_map
 from .maps import Map, load_map
-from .mpc import NodeMPC
+from .mpc import MPCResult, NodeMPC, WarmStart
 from .policy import Policy, plan
 from .scenarios import Scenario
 from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
-from .vessels import CASADI, Vessel, load_vessel, rk4_step, state_derivative
+from .vessels import CASADI, Vessel, discrete_step, error_state, load_vessel
 
 __all__ = [
     "Mission",
     "Run",
     "ActuatorNoise",
+    "Controller",
+    "NodeMPCController",
+    "plant_function",
     "prepare",
     "run_mission",
     "violations",
@@ -63,12 +66,13 @@ MAX_SNR_DB = 300.0
 OUTCOMES = ("goal", "collision", "left_workspace", "timeout", "solver")
 
 
-@dataclass
+@dataclass(frozen=True)
 class Mission:
-    """A prepared scenario: map, vessel, graph, policy, terminal ingredients and the NMPC.
+    """A prepared scenario: map, vessel, graph, policy, terminal ingredients, the NMPC and the plant.
 
-    Built once by :func:`prepare` and shared by every run of a study ("same map with the
-    same nodes").
+    Built once by :func:`prepare` and shared, unchanged, by every run of a study ("same map
+    with the same nodes"); what changes along a run (the NMPC's warm start) lives in the run's
+    controller (:class:`NodeMPCController`).
 
     Attributes
     ----------
@@ -82,6 +86,9 @@ class Mission:
     terminal_reason : str
         Why there are no terminal ingredients (empty when there are).
     mpc : NodeMPC
+    plant : casadi.Function
+        ``plant(x, F) -> x`` after ``dt``: :func:`~mpcgraph_lib.vessels.discrete_step` with
+        ``plant_substeps`` RK4 steps (see :func:`plant_function`).
     """
 
     scenario: Scenario
@@ -92,7 +99,7 @@ class Mission:
     terminal: TerminalIngredients | None
     terminal_reason: str
     mpc: NodeMPC
-    _plant: Any = field(default=None, repr=False)
+    plant: Any = field(repr=False)
 
     @property
     def goal_tolerance(self) -> float:
@@ -114,16 +121,31 @@ class Mission:
         (6,) ndarray
             The state after ``dt`` (``plant_substeps`` RK4 steps).
         """
-        if self._plant is None:
-            import casadi as ca
+        return np.array(self.plant(x, F)).ravel()
 
-            xs = ca.SX.sym("x", 6)
-            Fs = ca.SX.sym("F", self.vessel.n_thrusters)
-            f = lambda a, b: state_derivative(self.vessel, a, b, CASADI)  # noqa: E731
-            self._plant = ca.Function(
-                "plant", [xs, Fs], [rk4_step(f, xs, Fs, self.scenario.mpc.dt, self.scenario.plant_substeps)]
-            )
-        return np.array(self._plant(x, F)).ravel()
+
+def plant_function(vessel: Vessel, dt: float, substeps: int) -> Any:
+    """The plant of the closed loop as a CasADi function (zero-order hold over ``dt``).
+
+    Parameters
+    ----------
+    vessel : Vessel
+        The vessel model.
+    dt : float
+        Control interval in s.
+    substeps : int
+        RK4 steps per interval.
+
+    Returns
+    -------
+    casadi.Function
+        ``plant(x[6], F[m]) -> x[6]`` (:func:`~mpcgraph_lib.vessels.discrete_step`).
+    """
+    import casadi as ca
+
+    xs = ca.SX.sym("x", 6)
+    Fs = ca.SX.sym("F", vessel.n_thrusters)
+    return ca.Function("plant", [xs, Fs], [discrete_step(vessel, xs, Fs, dt, substeps, CASADI)])
 
 
 #: How the noise power is measured: over the commanded vector (``awgn`` on the vector of all
@@ -377,13 +399,222 @@ def prepare(scenario: Scenario) -> Mission:
     else:
         reason = "terminal = 'scaled-q' in the MPC configuration"
     mpc = NodeMPC(v, scenario.mpc, term)
+    plant = plant_function(v, scenario.mpc.dt, scenario.plant_substeps)
     return Mission(
-        scenario=scenario, map=m, vessel=v, graph=g, policy=pol, terminal=term, terminal_reason=reason, mpc=mpc
+        scenario=scenario,
+        map=m,
+        vessel=v,
+        graph=g,
+        policy=pol,
+        terminal=term,
+        terminal_reason=reason,
+        mpc=mpc,
+        plant=plant,
     )
 
 
 def _inside(rect: np.ndarray, x: float, y: float, tol: float = 0.0) -> bool:
     return rect[0] - tol <= x <= rect[2] + tol and rect[1] - tol <= y <= rect[3] + tol
+
+
+class Controller(Protocol):
+    """What the closed loop asks of a controller: the seam where another controller plugs in.
+
+    :func:`run_mission` owns the plant, the noise, node switching and the outcome; at every
+    control step it hands the controller the measured state and the active node of the policy
+    and applies the first input of the returned plan.  A controller object belongs to one run
+    (it may keep state from step to step, like the NMPC's warm start); make a new one per run.
+    """
+
+    def control(self, x: np.ndarray, node: int) -> MPCResult:
+        """The plan at state ``x`` (m, m, rad, m/s, m/s, rad/s) in node ``node`` of the policy.
+
+        Parameters
+        ----------
+        x : (6,) ndarray
+            Measured state.
+        node : int
+            Active node of ``mission.policy`` (after switching).
+
+        Returns
+        -------
+        MPCResult
+            ``F`` is applied when ``success`` and finite; ``X`` is recorded as the prediction.
+        """
+        ...
+
+    def fallback(self, x: np.ndarray) -> np.ndarray:
+        """Thruster forces in N to apply after a failed :meth:`control` at state ``x``.
+
+        Parameters
+        ----------
+        x : (6,) ndarray
+            Measured state (m, m, rad, m/s, m/s, rad/s).
+
+        Returns
+        -------
+        (m,) ndarray
+        """
+        ...
+
+
+class NodeMPCController:
+    """The MPC-Graph controller of a run: the NMPC of the active node, warm-started along the run.
+
+    Parameters
+    ----------
+    mission : Mission
+        Its :attr:`Mission.mpc` and :attr:`Mission.policy` (target frames, goal node).
+
+    Attributes
+    ----------
+    warm : WarmStart or None
+        The NMPC's warm start, carried from step to step (``None`` at the start).
+    """
+
+    def __init__(self, mission: Mission) -> None:
+        self.mission = mission
+        self.warm: WarmStart | None = None
+
+    def control(self, x: np.ndarray, node: int) -> MPCResult:
+        """Solve the NMPC of ``node`` at ``x``; a solve that raises counts as a failed solve.
+
+        Parameters
+        ----------
+        x : (6,) ndarray
+            Measured state (m, m, rad, m/s, m/s, rad/s).
+        node : int
+            Active node of the policy.
+
+        Returns
+        -------
+        MPCResult
+        """
+        pol, mpc = self.mission.policy, self.mission.mpc
+        try:
+            res = mpc.solve(
+                x,
+                pol.rects[node],
+                pol.ref[node],
+                float(pol.heading[node]),
+                goal_node=node == pol.goal_id,
+                warm=self.warm,
+            )
+        except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
+            res = _failed_result(self.mission, x, exc)
+        if res.warm is not None:
+            self.warm = res.warm
+        return res
+
+    def fallback(self, x: np.ndarray) -> np.ndarray:
+        """The next input of the last good plan (see :meth:`NodeMPC.fallback`).
+
+        Parameters
+        ----------
+        x : (6,) ndarray
+            Measured state (m, m, rad, m/s, m/s, rad/s).
+
+        Returns
+        -------
+        (m,) ndarray
+            Thruster forces in N.
+        """
+        F, self.warm = self.mission.mpc.fallback(x, self.warm)
+        return F
+
+
+@dataclass
+class _RunLog:
+    """What a run records, step by step (turned into a :class:`Run` at the end)."""
+
+    X: list[np.ndarray]
+    node: list[int] = field(default_factory=list)
+    F_cmd: list[np.ndarray] = field(default_factory=list)
+    F_applied: list[np.ndarray] = field(default_factory=list)
+    solve_ms: list[float] = field(default_factory=list)
+    mpc_ok: list[bool] = field(default_factory=list)
+    slack: list[float] = field(default_factory=list)
+    prediction: list[np.ndarray] = field(default_factory=list)
+    recoveries: int = 0
+    outside_steps: int = 0
+
+    def step(self, res: MPCResult, F: np.ndarray, F_applied: np.ndarray, ok: bool, predictions: bool) -> None:
+        self.F_cmd.append(F.copy())
+        self.F_applied.append(F_applied)
+        self.solve_ms.append(res.solve_s * 1e3)
+        self.mpc_ok.append(ok)
+        self.slack.append(res.slack_max)
+        if predictions:
+            self.prediction.append(res.X[:, :2].copy())
+
+    def run(self, mission: Mission, reason: str, seed: int, noise: ActuatorNoise | None, predictions: bool) -> Run:
+        m_thr, n_in = mission.vessel.n_thrusters, len(self.F_cmd)
+        return Run(
+            t=np.arange(n_in + 1) * mission.scenario.mpc.dt,
+            X=np.array(self.X),
+            node=np.array(self.node, dtype=np.int64),
+            F_cmd=np.array(self.F_cmd).reshape(n_in, m_thr),
+            F_applied=np.array(self.F_applied).reshape(n_in, m_thr),
+            solve_ms=np.array(self.solve_ms),
+            mpc_ok=np.array(self.mpc_ok, dtype=bool),
+            slack=np.array(self.slack),
+            prediction=np.array(self.prediction) if predictions and self.prediction else None,
+            success=reason == "goal",
+            reason=reason,
+            recoveries=self.recoveries,
+            outside_steps=self.outside_steps,
+            seed=int(seed),
+            snr=None if noise is None else float(noise.snr),
+        )
+
+
+def _initial(mission: Mission, x0: np.ndarray | None) -> tuple[np.ndarray, int]:
+    """Initial state and node: the scenario's start at rest on the first route node, or ``x0`` in its best node."""
+    sc, pol = mission.scenario, mission.policy
+    if x0 is None:
+        return np.array([sc.start[0], sc.start[1], sc.start[2], 0.0, 0.0, 0.0]), pol.route[0]
+    x = np.asarray(x0, dtype=float).copy()
+    node = pol.best_node_containing(x[0], x[1])
+    if node < 0:
+        raise ConfigError(f"initial position ({x[0]:g}, {x[1]:g}) is in no node of the graph")
+    return x, node
+
+
+def _outcome(mission: Mission, x: np.ndarray) -> str | None:
+    """The reason a run ends at state ``x`` before any control (non-finite, collision, outside), or None."""
+    if not np.all(np.isfinite(x)):
+        return "solver"
+    if mission.map.in_obstacle(float(x[0]), float(x[1])):
+        return "collision"
+    if not mission.map.in_workspace(float(x[0]), float(x[1])):
+        return "left_workspace"
+    return None
+
+
+def _advance(pol: Policy, node: int, px: float, py: float) -> int:
+    """Sequential composition: follow the policy while the position is inside the next node."""
+    while node != pol.goal_id and _inside(pol.rects[pol.next_node[node]], px, py):
+        node = int(pol.next_node[node])
+    return node
+
+
+def _switch(pol: Policy, node: int, px: float, py: float) -> tuple[int, int, int]:
+    """The active node at ``(px, py)``, and whether it took a recovery or the vessel is outside every node."""
+    node = _advance(pol, node, px, py)
+    if _inside(pol.rects[node], px, py, RECT_TOL):
+        return node, 0, 0
+    best = pol.best_node_containing(px, py)
+    if best >= 0:
+        return _advance(pol, best, px, py), 1, 0
+    return node, 0, 1
+
+
+def _arrived(mission: Mission, x: np.ndarray, node: int, until_node: int | None) -> bool:
+    """Success: inside ``until_node`` if given, else in the goal node within the goal tolerance."""
+    pol, px, py = mission.policy, float(x[0]), float(x[1])
+    if until_node is not None:
+        return _inside(pol.rects[until_node], px, py)
+    return node == pol.goal_id and math.hypot(px - pol.goal[0], py - pol.goal[1]) <= mission.goal_tolerance
 
 
 def run_mission(
@@ -394,6 +625,7 @@ def run_mission(
     x0: np.ndarray | None = None,
     until_node: int | None = None,
     t_max: float | None = None,
+    controller: Controller | None = None,
 ) -> Run:
     """Simulate one mission in closed loop.
 
@@ -415,112 +647,52 @@ def run_mission(
         instead of at the goal: a single funnel of the sequential composition.
     t_max : float, optional
         Time limit in s (default: the scenario's).
+    controller : Controller, optional
+        A fresh controller for this run; default: :class:`NodeMPCController` of the mission.
 
     Returns
     -------
     Run
     """
-    sc, pol, mpc = mission.scenario, mission.policy, mission.mpc
+    sc = mission.scenario
     rng = np.random.default_rng(seed)
-    dt = sc.mpc.dt
-    k_max = int(math.ceil((sc.t_max if t_max is None else t_max) / dt))
-    if x0 is None:
-        x = np.array([sc.start[0], sc.start[1], sc.start[2], 0.0, 0.0, 0.0])
-        node = pol.route[0]
-    else:
-        x = np.asarray(x0, dtype=float).copy()
-        node = pol.best_node_containing(x[0], x[1])
-        if node < 0:
-            raise ConfigError(f"initial position ({x[0]:g}, {x[1]:g}) is in no node of the graph")
-    goal_id = pol.goal_id
-    rects, nxt = pol.rects, pol.next_node
-    tol = mission.goal_tolerance
-    mpc.reset()
+    k_max = int(math.ceil((sc.t_max if t_max is None else t_max) / sc.mpc.dt))
+    x, node = _initial(mission, x0)
+    ctl = controller if controller is not None else NodeMPCController(mission)
     disturb = noise.process(rng) if noise is not None else None
-    X, nodes, Fc, Fa, sms, oks, slk, preds = [x.copy()], [], [], [], [], [], [], []
-    recoveries = outside = fails_in_row = 0
-    reason = "timeout"
+    log = _RunLog([x.copy()])
+    reason, fails_in_row = "timeout", 0
     for k in range(k_max + 1):
-        # invariant: len(X) == k + 1 == len(Fc) + 1; every iteration appends one node
-        px, py = float(x[0]), float(x[1])
-        nodes.append(node)
-        if not np.all(np.isfinite(x)):
-            reason = "solver"
+        # invariant: len(log.X) == k + 1 == len(log.F_cmd) + 1; every iteration logs one node
+        ended = _outcome(mission, x)
+        if ended is not None:
+            log.node.append(node)
+            reason = ended
             break
-        if mission.map.in_obstacle(px, py):
-            reason = "collision"
-            break
-        if not mission.map.in_workspace(px, py):
-            reason = "left_workspace"
-            break
-        while node != goal_id and _inside(rects[nxt[node]], px, py):
-            node = int(nxt[node])
-        if not _inside(rects[node], px, py, RECT_TOL):
-            best = pol.best_node_containing(px, py)
-            if best >= 0:
-                node = best
-                recoveries += 1
-                while node != goal_id and _inside(rects[nxt[node]], px, py):
-                    node = int(nxt[node])
-            else:
-                outside += 1
-        nodes[-1] = node
-        if until_node is not None:
-            if _inside(rects[until_node], px, py):
-                reason = "goal"
-                break
-        elif node == goal_id and math.hypot(px - pol.goal[0], py - pol.goal[1]) <= tol:
+        node, recovered, outside = _switch(mission.policy, node, float(x[0]), float(x[1]))
+        log.node.append(node)
+        log.recoveries += recovered
+        log.outside_steps += outside
+        if _arrived(mission, x, node, until_node):
             reason = "goal"
             break
         if k == k_max:
             break
-        try:
-            res = mpc.solve(x, rects[node], pol.ref[node], float(pol.heading[node]), goal_node=node == goal_id)
-        except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
-            res = _failed_result(mission, x, exc)
+        res = ctl.control(x, node)
         ok = bool(res.success and np.all(np.isfinite(res.F)))
-        if ok:
-            F, fails_in_row = res.F, 0
-        else:
-            fails_in_row += 1
-            if fails_in_row > sc.mpc.horizon:
-                reason = "solver"
-                break
-            F = mpc.fallback(x)
-        Fap = disturb(F) if disturb is not None else F
-        Fc.append(F.copy())
-        Fa.append(Fap)
-        sms.append(res.solve_s * 1e3)
-        oks.append(ok)
-        slk.append(res.slack_max)
-        if record_predictions:
-            preds.append(res.X[:, :2].copy())
-        x = mission.plant_step(x, Fap)
-        X.append(x.copy())
-    m_thr = mission.vessel.n_thrusters
-    n_in = len(Fc)
-    return Run(
-        t=np.arange(n_in + 1) * dt,
-        X=np.array(X),
-        node=np.array(nodes, dtype=np.int64),
-        F_cmd=np.array(Fc).reshape(n_in, m_thr),
-        F_applied=np.array(Fa).reshape(n_in, m_thr),
-        solve_ms=np.array(sms),
-        mpc_ok=np.array(oks, dtype=bool),
-        slack=np.array(slk),
-        prediction=np.array(preds) if record_predictions and preds else None,
-        success=reason == "goal",
-        reason=reason,
-        recoveries=recoveries,
-        outside_steps=outside,
-        seed=int(seed),
-        snr=None if noise is None else float(noise.snr),
-    )
+        fails_in_row = 0 if ok else fails_in_row + 1
+        if fails_in_row > sc.mpc.horizon:
+            reason = "solver"
+            break
+        F = res.F if ok else ctl.fallback(x)
+        F_applied = disturb(F) if disturb is not None else F
+        log.step(res, F, F_applied, ok, record_predictions)
+        x = mission.plant_step(x, F_applied)
+        log.X.append(x.copy())
+    return log.run(mission, reason, seed, noise, record_predictions)
 
 
-def _failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> Any:
-    from .mpc import MPCResult
-
+def _failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> MPCResult:
     N, m = mission.scenario.mpc.horizon, mission.vessel.n_thrusters
     return MPCResult(
         F=np.zeros(m),
@@ -583,11 +755,6 @@ def closed_loop_cost(run: Run, mission: Mission) -> float:
     k = np.arange(run.steps)
     n = run.node[k]
     ref, h = pol.ref[n], pol.heading[n]
-    X = run.X[k]
-    c, s = np.cos(h), np.sin(h)
-    dx, dy = X[:, 0] - ref[:, 0], X[:, 1] - ref[:, 1]
-    e = np.column_stack(
-        [c * dx + s * dy, -s * dx + c * dy, (X[:, 2] - h + np.pi) % (2 * np.pi) - np.pi, X[:, 3], X[:, 4], X[:, 5]]
-    )
+    e = error_state(run.X[k], ref, h, wrap=True)
     F = run.F_cmd[k]
     return float(sc.mpc.dt * (np.sum(e * e * Qd) + np.sum(F * F * Rd)))

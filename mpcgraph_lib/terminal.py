@@ -39,7 +39,7 @@ import numpy as np
 from .errors import MpcGraphError
 from .files import to_jsonable, write_json_atomic
 from .resources import cache_dir
-from .vessels import Vessel, state_derivative
+from .vessels import Vessel, casadi_dynamics, state_derivative
 
 __all__ = [
     "TerminalIngredients",
@@ -134,11 +134,9 @@ def linearize(vessel: Vessel) -> tuple[np.ndarray, np.ndarray]:
     """
     import casadi as ca
 
-    from .vessels import CASADI
-
     x = ca.SX.sym("x", 6)
     F = ca.SX.sym("F", vessel.n_thrusters)
-    f = state_derivative(vessel, x, F, CASADI)
+    f = casadi_dynamics(vessel)(x, F)
     jac = ca.Function("linearization", [x, F], [ca.jacobian(f, x), ca.jacobian(f, F)])
     A, B = jac(np.zeros(6), np.zeros(vessel.n_thrusters))
     return np.array(A), np.array(B)

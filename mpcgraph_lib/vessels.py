@@ -48,6 +48,9 @@ __all__ = [
     "CASADI",
     "casadi_dynamics",
     "rk4_step",
+    "discrete_step",
+    "error_state",
+    "wrap_angle",
 ]
 
 STATE_NAMES = ("x", "y", "psi", "u", "v", "r")
@@ -292,6 +295,86 @@ def rk4_step(f: Any, x: Any, F: Any, dt: float, substeps: int = 1) -> Any:
         k4 = f(x + h * k3, F)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
+
+
+def discrete_step(vessel: Vessel, x: Any, F: Any, dt: float, substeps: int = 1, alg: Any = NUMPY) -> Any:
+    """The state one sampling interval later: :func:`rk4_step` of :func:`state_derivative`.
+
+    The one discrete-time model of the library: the NMPC's prediction (CasADi, ``substeps =
+    rk4_substeps``) and the plant of the closed loop (``substeps = plant_substeps``) are this
+    function with their own number of sub-steps.
+
+    Parameters
+    ----------
+    vessel : Vessel
+        The vessel model.
+    x : (..., 6) array or CasADi (6, 1)
+        State ``[x, y, psi, u, v, r]`` in m, m, rad, m/s, m/s, rad/s.
+    F : (..., m) array or CasADi (m, 1)
+        Thruster forces in N, held over the interval (zero-order hold).
+    dt : float
+        Sampling interval in s.
+    substeps : int, optional
+        RK4 steps of length ``dt / substeps``.
+    alg : namespace, optional
+        :data:`NUMPY` (default) or :data:`CASADI`.
+
+    Returns
+    -------
+    (..., 6) array or CasADi (6, 1)
+        The state after ``dt``, in the units of ``x``.
+    """
+    return rk4_step(lambda xx, FF: state_derivative(vessel, xx, FF, alg), x, F, dt, substeps)
+
+
+def wrap_angle(a: Any) -> Any:
+    """Wrap angles to [-pi, pi).
+
+    Parameters
+    ----------
+    a : float or array
+        Angles in rad.
+
+    Returns
+    -------
+    ndarray
+        The same angles in [-pi, pi) rad.
+    """
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def error_state(x: Any, ref: Any, heading: Any, alg: Any = NUMPY, wrap: bool = False) -> Any:
+    """The error state in a target frame: ``x~ = [R(psi_t)^T (p - ref), psi - psi_t, u, v, r]``.
+
+    The NMPC's stage and terminal costs (CasADi) and :func:`~mpcgraph_lib.simulate.closed_loop_cost`
+    (numpy) use this one definition.
+
+    Parameters
+    ----------
+    x : (..., 6) array or CasADi (6, 1)
+        State ``[x, y, psi, u, v, r]`` in m, m, rad, m/s, m/s, rad/s (world frame).
+    ref : (..., 2) array or CasADi (2, 1)
+        Target-frame origin in m (world frame).
+    heading : float, (...,) array or CasADi scalar
+        Target-frame heading ``psi_t`` in rad.
+    alg : namespace, optional
+        :data:`NUMPY` (default) or :data:`CASADI`.
+    wrap : bool, optional
+        Wrap the heading error to [-pi, pi) with :func:`wrap_angle` (numpy only); the NMPC
+        instead picks the copy of ``psi_t`` nearest to ``psi``.
+
+    Returns
+    -------
+    (..., 6) array or CasADi (6, 1)
+        ``[x_e, y_e, psi_e, u, v, r]`` in m, m, rad, m/s, m/s, rad/s (target frame).
+    """
+    ix = alg.index
+    c, s = alg.cos(heading), alg.sin(heading)
+    dx, dy = ix(x, 0) - ix(ref, 0), ix(x, 1) - ix(ref, 1)
+    psi_e = ix(x, 2) - heading
+    if wrap:
+        psi_e = wrap_angle(psi_e)
+    return alg.stack([c * dx + s * dy, -s * dx + c * dy, psi_e, ix(x, 3), ix(x, 4), ix(x, 5)])
 
 
 def casadi_dynamics(vessel: Vessel) -> Any:

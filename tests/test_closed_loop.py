@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mpcgraph_lib import scenarios, simulate
-from mpcgraph_lib.vessels import rk4_step, state_derivative
+from mpcgraph_lib.vessels import discrete_step
 
 SCENARIOS = ["fully-actuated", "differential"]
 
@@ -50,9 +50,8 @@ def test_logged_states_follow_from_logged_inputs(nominal):
     """An independent fine RK4 (numpy, 100 sub-steps) from each logged state reproduces the next one."""
     mission, run = nominal
     v, dt = mission.vessel, mission.scenario.mpc.dt
-    f = lambda x, F: state_derivative(v, x, F)  # noqa: E731
     ks = np.arange(run.steps)
-    x_next = rk4_step(f, run.X[ks], run.F_applied[ks], dt, substeps=100)
+    x_next = discrete_step(v, run.X[ks], run.F_applied[ks], dt, substeps=100)
     err = np.hypot(*(x_next[:, :2] - run.X[ks + 1, :2]).T)
     assert err.max() < 1e-3
     # and the open-loop integration from the logged initial state stays close for 2 s (longer
@@ -60,7 +59,7 @@ def test_logged_states_follow_from_logged_inputs(nominal):
     x = run.X[0]
     n = min(run.steps, int(2 / dt))
     for k in range(n):
-        x = rk4_step(f, x, run.F_applied[k], dt, substeps=100)
+        x = discrete_step(v, x, run.F_applied[k], dt, substeps=100)
     assert np.hypot(*(x[:2] - run.X[n, :2])) < 1e-3 * n
 
 

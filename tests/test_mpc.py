@@ -11,14 +11,6 @@ from mpcgraph_lib import scenarios, simulate
 from mpcgraph_lib.mpc import NodeMPC
 
 
-def objective(mpc: NodeMPC) -> float:
-    """The NLP objective at the solver's last accepted plan and parameters."""
-    import casadi as ca
-
-    f = ca.Function("J", [mpc._nlp["x"], mpc._nlp["p"]], [mpc._nlp["f"]])
-    return float(f(mpc._warm.w, mpc._last_p))
-
-
 @pytest.mark.parametrize("name", ["fully-actuated", "differential"])
 def test_iterated_rti_reaches_the_ipopt_optimum(name):
     """Iterated to convergence, the fused RTI step (linearisation and HPIPM in one call, accepted on
@@ -37,14 +29,16 @@ def test_iterated_rti_reaches_the_ipopt_optimum(name):
     )
     ipopt = NodeMPC(mission.vessel, dataclasses.replace(cfg, solver="ipopt"), mission.terminal)
     span = mission.vessel.bounds.F_max - mission.vessel.bounds.F_min
+    warm_rti = warm_ipopt = None  # each solver carries its own warm start along the replay
     for k, (x, node) in enumerate(zip(run.X[:-1], run.node)):
         args = (x, pol.rects[node], pol.ref[node], float(pol.heading[node]))
-        a, b = rti.solve(*args), ipopt.solve(*args)
+        a, b = rti.solve(*args, warm=warm_rti), ipopt.solve(*args, warm=warm_ipopt)
+        warm_rti, warm_ipopt = a.warm, b.warm
         assert a.success and b.success, (a.status, b.status)
-        J_rti, J_ipopt = objective(rti), objective(ipopt)
+        assert a.robust_qp_calls == 0 and not a.rescued  # every fused step passed its residual check
+        J_rti, J_ipopt = rti.objective(a.warm), ipopt.objective(b.warm)
         # HPIPM stops at residuals of 1e-6; with the 1e3 L1 slack weight that is ~1e-3 in cost
         assert abs(J_rti - J_ipopt) <= 1e-3 + 1e-5 * abs(J_ipopt), (k, J_rti, J_ipopt)
         if k > 0:
             assert np.max(np.abs(a.U - b.U)) <= 1e-3 * span, (k, np.max(np.abs(a.U - b.U)))
             assert np.max(np.abs(a.X - b.X)) <= 1e-4, (k, np.max(np.abs(a.X - b.X)))
-    assert rti.robust_qp_calls == 0 and rti.rescues == 0  # every fused step passed its residual check

@@ -110,6 +110,47 @@ def test_rest_is_an_equilibrium(name, vessel):
     np.testing.assert_array_equal(vessels.state_derivative(v, x, np.zeros(v.n_thrusters)), np.zeros(6))
 
 
+@pytest.mark.parametrize("name", BUILTIN_VESSELS)
+def test_discrete_step_is_one_model_in_numpy_and_casadi(name, vessel):
+    """The discrete-time model of the plant and the NMPC: numpy (batched) and CasADi give the same step."""
+    import casadi as ca
+
+    v = vessel(name)
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-2, 2, size=(20, 6))
+    F = rng.uniform(v.bounds.F_min, v.bounds.F_max, size=(20, v.n_thrusters))
+    xs, Fs = ca.SX.sym("x", 6), ca.SX.sym("F", v.n_thrusters)
+    step = ca.Function("step", [xs, Fs], [vessels.discrete_step(v, xs, Fs, 0.1, 10, vessels.CASADI)])
+    num = vessels.discrete_step(v, X, F, 0.1, 10)
+    assert num.shape == (20, 6)
+    for k in range(len(X)):
+        np.testing.assert_allclose(num[k], np.array(step(X[k], F[k])).ravel(), rtol=1e-12, atol=1e-12)
+
+
+@given(x=states, ref=arrays(float, 2, elements=finite(-100, 100)), heading=finite(-10, 10))
+def test_error_state_is_the_target_frame_error(x, ref, heading):
+    """The error state rotates the position error into the target frame (same length), the heading
+    error is psi - psi_t (wrapped into [-pi, pi) on request) and the body velocities pass through;
+    numpy and CasADi agree."""
+    import casadi as ca
+
+    e = vessels.error_state(x, ref, heading, wrap=True)
+    np.testing.assert_allclose(np.hypot(e[0], e[1]), np.hypot(*(x[:2] - ref)), rtol=1e-12, atol=1e-9)
+    assert -np.pi <= e[2] < np.pi
+    np.testing.assert_allclose(
+        [np.cos(e[2]), np.sin(e[2])], [np.cos(x[2] - heading), np.sin(x[2] - heading)], atol=1e-9
+    )
+    np.testing.assert_array_equal(e[3:], x[3:])
+    # the target frame's +x axis points along psi_t
+    c, s = np.cos(heading), np.sin(heading)
+    np.testing.assert_allclose(e[0], c * (x[0] - ref[0]) + s * (x[1] - ref[1]), rtol=1e-12, atol=1e-9)
+    xs, rs, hs = ca.SX.sym("x", 6), ca.SX.sym("r", 2), ca.SX.sym("h")
+    f = ca.Function("e", [xs, rs, hs], [vessels.error_state(xs, rs, hs, vessels.CASADI)])
+    np.testing.assert_allclose(
+        np.array(f(x, ref, heading)).ravel(), vessels.error_state(x, ref, heading), rtol=1e-12, atol=1e-9
+    )
+
+
 # ---------------------------------------------------------------------------------------
 # linearisation, controllability
 
