@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .mpc import MPCConfig
+from .ocp import MPCConfig
 from .vessels import Vessel
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "custom_scenario", "mpc_weights"]

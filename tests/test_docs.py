@@ -23,6 +23,7 @@ PUBLIC_MODULES = [
     "graph",
     "policy",
     "terminal",
+    "ocp",
     "mpc",
     "simulate",
     "scenarios",
