@@ -24,7 +24,7 @@ from .errors import ConfigError
 from .ocp import MPCConfig
 from .vessels import Vessel
 
-__all__ = ["Scenario", "SCENARIOS", "get_scenario", "custom_scenario", "mpc_weights"]
+__all__ = ["Scenario", "SCENARIOS", "get_scenario", "custom_scenario", "mpc_weights", "SeedSpread", "median_graph_seed"]
 
 
 @dataclass(frozen=True)
@@ -179,3 +179,82 @@ def mpc_weights(vessel: Vessel, config: MPCConfig | None = None) -> tuple[np.nda
     R : (m,) ndarray
     """
     return (config or MPCConfig()).weights(vessel)
+
+
+#: Sampler seeds the scenario graph seed is chosen from (:func:`median_graph_seed`).
+SEED_CANDIDATES = 20
+
+
+@dataclass(frozen=True)
+class SeedSpread:
+    """Graphs of one scenario over sampler seeds, and the seed the median rule picks.
+
+    Attributes
+    ----------
+    seeds : tuple of int
+        Sampler seeds tried.
+    nodes : tuple of int
+        Node count of each seed's graph.
+    route_nodes : tuple of int or None
+        Route length from the scenario's start to its goal (goal square included); ``None``
+        where they are not connected.
+    components : tuple of int
+        Connected components of each graph.
+    chosen : int
+        The seed with the median node count among the connected seeds (the lower median for
+        an even number, ties to the smaller seed).
+    """
+
+    seeds: tuple[int, ...]
+    nodes: tuple[int, ...]
+    route_nodes: tuple[int | None, ...]
+    components: tuple[int, ...]
+    chosen: int
+
+
+def median_graph_seed(scenario: Scenario, seeds: Any = None) -> SeedSpread:
+    """The scenario's graph seed by a stated rule: the median node count over sampler seeds.
+
+    One graph serves every run of a scenario, so which seed is a choice; this makes it a rule
+    rather than a pick: build the graph for each seed, keep the seeds whose graph connects the
+    start and the goal, and take the one with the median node count.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Map, graph settings, start and goal.
+    seeds : iterable of int, optional
+        Candidates (default ``0 .. SEED_CANDIDATES - 1``).
+
+    Returns
+    -------
+    SeedSpread
+
+    Raises
+    ------
+    ConfigError
+        No candidate seed connects the start and the goal.
+    """
+    import networkx as nx
+
+    from .errors import PlanningError
+    from .graph import build_graph, config_for_map
+    from .maps import load_map
+    from .policy import plan
+
+    seeds = tuple(int(s) for s in (range(SEED_CANDIDATES) if seeds is None else seeds))
+    m = load_map(scenario.map)
+    cfg = config_for_map(m, **scenario.graph)
+    nodes, routes, comps = [], [], []
+    for seed in seeds:
+        g = build_graph(m, cfg, seed)
+        nodes.append(g.n_nodes)
+        comps.append(nx.number_connected_components(g.to_networkx()))
+        try:
+            routes.append(len(plan(g, scenario.start[:2], scenario.goal, m).route))
+        except PlanningError:
+            routes.append(None)
+    ok = sorted((n, s) for n, s, r in zip(nodes, seeds, routes) if r is not None)
+    if not ok:
+        raise ConfigError(f"no seed of {list(seeds)} connects the start and goal of scenario {scenario.name!r}")
+    return SeedSpread(seeds, tuple(nodes), tuple(routes), tuple(comps), ok[(len(ok) - 1) // 2][1])

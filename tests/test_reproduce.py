@@ -31,8 +31,9 @@ EXPECTED = {
     "05_fully_actuated_monte_carlo": ["fig08a_mc_trajectories.png", "fig08b_noisy_vs_nominal.png", "fig08c_forces.png"],
     "06_differential_pearl_harbor": ["fig09d_trajectory.png", "fig09e_forces.png", "fig09f_speeds.png"],
     "07_differential_monte_carlo": ["fig10a_mc_trajectories.png", "fig10b_noisy_vs_nominal.png", "fig10c_forces.png"],
-    "08_results": ["results.md"],
+    "08_robustness_curves": ["robustness_snr.png", "robustness_snr.md"],
     "09_your_own_harbour": ["harbour_components.png", "harbour_route.png", "harbour_nominal.png", "harbour_study.png"],
+    "11_results": ["results.md"],
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -13,7 +13,7 @@ One module per family, everything re-exported here (``plotting.fig_route(...)``)
 ``graphs``      node generation, edge cost, graph, route, node counts
 ``runs``        one closed-loop run: trajectory, forces, speeds
 ``terminal``    terminal region and decay (notebook 03)
-``montecarlo``  Monte Carlo studies: Fig. 8 and Fig. 10
+``montecarlo``  Monte Carlo studies: Fig. 8 and Fig. 10, robustness curves
 
 ==============================  ===============================================================
 function                        paper figure
@@ -32,6 +32,7 @@ function                        paper figure
 :func:`fig_mc_trajectories`     Fig. 8(a) / Fig. 10(a): successful runs, failures' end points
 :func:`fig_noisy_vs_nominal`    Fig. 8(b) / Fig. 10(b): one noisy run vs the nominal run
 :func:`fig_forces_cmd_applied`  Fig. 8(c) / Fig. 10(c): commanded vs applied forces, saturation
+:func:`fig_success_vs_snr`      robustness curves: success rate vs SNR (notebook 08)
 ==============================  ===============================================================
 
 The paper's own numbers appear only as the named constants :data:`PAPER_NODE_COUNTS`,

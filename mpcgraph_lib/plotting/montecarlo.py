@@ -21,7 +21,14 @@ from .style import (
     TRAJ_GREEN,
 )
 
-__all__ = ["PAPER_SUCCESS", "FAILURE_MARKERS", "fig_mc_trajectories", "fig_noisy_vs_nominal", "fig_forces_cmd_applied"]
+__all__ = [
+    "PAPER_SUCCESS",
+    "FAILURE_MARKERS",
+    "fig_mc_trajectories",
+    "fig_noisy_vs_nominal",
+    "fig_forces_cmd_applied",
+    "fig_success_vs_snr",
+]
 
 # ---------------------------------------------------------------------------------------
 # Monte Carlo studies (notebooks 05 and 07): Fig. 8 and Fig. 10
@@ -336,4 +343,77 @@ def fig_forces_cmd_applied(
     if title is None:
         title = f"calculated and applied thruster forces (seed {run.seed})"
     fig.suptitle(f"{panel} {title}".strip(), fontsize=11)
+    return fig
+
+
+def fig_success_vs_snr(
+    curves: Mapping[str, Sequence[Any]], paper: Mapping[str, tuple[int, int]] | None = None, title: str = ""
+) -> Figure:
+    """Robustness curves: success rate with its 95 % Wilson interval against the SNR.
+
+    Parameters
+    ----------
+    curves : mapping
+        Label -> points with attributes ``snr`` (linear power ratio), ``successes``, ``runs``
+        and ``wilson95`` (:class:`~mpcgraph_lib.robustness.SweepPoint`).
+    paper : mapping, optional
+        Label -> the paper's ``(successes, runs)`` at SNR = 1, drawn as a black marker with its
+        interval (:data:`PAPER_SUCCESS`).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        SNR on a logarithmic axis decreasing to the right (more noise), rate in %.
+    """
+    from ..montecarlo import wilson_interval
+
+    fig, ax = plt.subplots(figsize=(7.2, 4.4))
+    markers = "osD^v"
+    for i, (label, pts) in enumerate(curves.items()):
+        pts = sorted(pts, key=lambda p: p.snr)
+        x = np.array([p.snr for p in pts])
+        rate = np.array([100 * p.successes / p.runs for p in pts])
+        lo = np.array([100 * p.wilson95[0] for p in pts])
+        hi = np.array([100 * p.wilson95[1] for p in pts])
+        runs = sorted({p.runs for p in pts})
+        n_txt = f"{runs[0]}" if len(runs) == 1 else f"{runs[0]}-{runs[-1]}"
+        ax.errorbar(
+            x,
+            rate,
+            yerr=[rate - lo, hi - rate],
+            marker=markers[i % len(markers)],
+            ms=5,
+            capsize=3,
+            lw=1.3,
+            label=f"{label} ({n_txt} runs per point)",
+        )
+        if paper and label in paper:
+            k, n = paper[label]
+            plo, phi = wilson_interval(k, n)
+            r = 100 * k / n
+            ax.errorbar(
+                [1.0],
+                [r],
+                yerr=[[r - 100 * plo], [100 * phi - r]],
+                marker="*",
+                ms=11,
+                color=ax.lines[-1].get_color(),
+                mec="k",
+                capsize=3,
+                linestyle="none",
+                label=f"paper, {label}: {k}/{n}",
+                zorder=5,
+            )
+    ax.axhline(50, color="0.5", ls=":", lw=1)
+    ax.set_xscale("log")
+    ax.invert_xaxis()
+    ax.set_xlabel("SNR (linear power ratio; noise power = command power / SNR)")
+    ax.set_ylabel("runs reaching the goal [%]")
+    ax.set_ylim(-3, 103)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
     return fig
