@@ -7,8 +7,10 @@ Topic modules (import them directly):
 ``graph``      the sparse neighborhood graph of rectangles (eqs. 13, 14)
 ``policy``     goal square, Dijkstra policy, route, target frames
 ``terminal``   LQR terminal cost and region (Chen–Allgöwer)
-``mpc``        the per-rectangle NMPC (CasADi)
+``ocp``        the NMPC problem: settings and transcription
+``mpc``        the per-rectangle NMPC solver (CasADi)
 ``simulate``   the closed loop, noise, recovery, outcome
+``study``      the analysis of a Monte Carlo study (notebooks 05, 07)
 ``scenarios``  the paper's two scenarios
 ``reproduce``  the notebook suite
 """

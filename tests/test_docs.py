@@ -25,6 +25,7 @@ PUBLIC_MODULES = [
     "terminal",
     "ocp",
     "mpc",
+    "study",
     "simulate",
     "scenarios",
     "outputs",
