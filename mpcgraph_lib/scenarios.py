@@ -87,7 +87,7 @@ SCENARIOS: dict[str, Scenario] = {
         vessel="fully-actuated",
         start=(3.0, 3.0, float(np.pi / 4)),
         goal=(37.0, 37.0),
-        graph_seed=5,
+        graph_seed=3,
         mpc=MPCConfig(horizon=20, dt=0.1, Q=(1.0, 1.0, 1.0, 0.1, 0.1, 0.1), terminal="lqr"),
         t_max=150.0,
         description="Paper Sec. V.A: fully actuated CyberShip II (4 thrusters) on the four-obstacle arena",
@@ -98,7 +98,7 @@ SCENARIOS: dict[str, Scenario] = {
         vessel="differential",
         start=(118.0, 12.0, float(np.pi / 2)),
         goal=(170.0, 100.0),
-        graph_seed=4,
+        graph_seed=16,
         mpc=MPCConfig(
             horizon=40,
             dt=0.25,

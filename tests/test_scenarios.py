@@ -26,3 +26,13 @@ def test_the_paper_margin_variant_differs_from_the_differential_scenario_only_in
 def test_an_unknown_scenario_names_the_choices():
     with pytest.raises(ConfigError, match="unknown scenario 'nope' .*differential-paper"):
         scenarios.get_scenario("nope")
+
+
+@pytest.mark.parametrize("name", ["fully-actuated", "differential"])
+def test_the_graph_seed_is_the_one_the_median_rule_picks(name):
+    sc = scenarios.get_scenario(name)
+    spread = scenarios.median_graph_seed(sc)
+    assert spread.chosen == sc.graph_seed, f"the rule picks seed {spread.chosen}; update {name}'s graph_seed"
+    connected = sorted(n for n, r in zip(spread.nodes, spread.route_nodes) if r is not None)
+    assert spread.nodes[spread.seeds.index(spread.chosen)] == connected[(len(connected) - 1) // 2]
+    assert spread.seeds == tuple(range(scenarios.SEED_CANDIDATES))
