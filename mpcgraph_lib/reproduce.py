@@ -15,9 +15,11 @@ Every notebook starts with ``S = notebook_settings()``:
 from __future__ import annotations
 
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 __all__ = ["NotebookSettings", "notebook_settings", "repository_root", "run_notebooks", "notebook_paths"]
 
@@ -65,8 +67,42 @@ def notebook_paths() -> list[Path]:
     return sorted((repository_root() / "notebooks").glob("[0-9][0-9]_*.ipynb"))
 
 
-def run_notebooks(fast: bool = False, timeout: int = 6 * 3600) -> list[tuple[str, float]]:
+def _streaming_client(nb: Any, path: Path, timeout: int, stream: Any) -> Any:
+    """An nbclient executor that also writes to ``stream``, as it happens, which code cell of
+    which notebook runs and everything the kernel prints (a Monte Carlo study's progress line:
+    runs done / total, rate, time left)."""
+    from nbclient import NotebookClient
+
+    n_code = sum(c.cell_type == "code" for c in nb.cells)
+    seen: dict[int, int] = {}
+
+    class _Streaming(NotebookClient):
+        def output(self, outs: Any, msg: dict, display_id: Any, cell_index: int) -> Any:
+            if msg["msg_type"] == "stream":
+                stream.write(msg["content"]["text"])
+                stream.flush()
+            return super().output(outs, msg, display_id, cell_index)
+
+    def on_cell_start(cell: Any, cell_index: int) -> None:
+        if cell.cell_type == "code":
+            seen[cell_index] = len(seen) + 1
+            stream.write(f"\n{path.name}: cell {seen[cell_index]}/{n_code}\n")
+            stream.flush()
+
+    return _Streaming(
+        nb,
+        timeout=timeout,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(path.parent)}},
+        on_cell_start=on_cell_start,
+    )
+
+
+def run_notebooks(fast: bool = False, timeout: int = 6 * 3600, stream: Any = None) -> list[tuple[str, float]]:
     """Execute the numbered notebooks in order, in place (outputs kept), and return their wall times.
+
+    While a notebook runs, the terminal shows which code cell runs and everything the kernel
+    prints, as it prints it (so a Monte Carlo study's progress line appears live).
 
     Parameters
     ----------
@@ -74,6 +110,8 @@ def run_notebooks(fast: bool = False, timeout: int = 6 * 3600) -> list[tuple[str
         Run the short mode (``MPCGRAPH_FAST=1``).
     timeout : int, optional
         Per-cell timeout in s (a 1000-run study is one cell: on 2 cores the differential one takes about an hour).
+    stream : file-like, optional
+        Where the progress goes (default ``sys.stderr``).
 
     Returns
     -------
@@ -81,7 +119,6 @@ def run_notebooks(fast: bool = False, timeout: int = 6 * 3600) -> list[tuple[str
         Notebook name and wall time in s.
     """
     import nbformat
-    from nbclient import NotebookClient
 
     from .files import write_text_atomic
 
@@ -91,9 +128,7 @@ def run_notebooks(fast: bool = False, timeout: int = 6 * 3600) -> list[tuple[str
     for path in notebook_paths():
         t0 = time.perf_counter()
         nb = nbformat.read(path, as_version=4)
-        NotebookClient(
-            nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
-        ).execute()
+        _streaming_client(nb, path, timeout, stream or sys.stderr).execute()
         if not fast:
             write_text_atomic(path, nbformat.writes(nb))
         times.append((path.name, time.perf_counter() - t0))

@@ -80,3 +80,30 @@ def test_reproduce_fast_writes_every_figure(tmp_path, monkeypatch):
     # the short-mode studies went to the temporary recordings folder, complete
     for name in ("fully-actuated", "differential"):
         assert (recordings / "montecarlo-fast" / name / "summary.json").is_file()
+
+
+def test_reproduce_streams_cells_and_kernel_output(tmp_path, monkeypatch):
+    """`mpcgraph reproduce` shows, while a notebook runs, which cell runs and what the kernel prints
+    (a Monte Carlo study's progress line included), not only the notebook's time at its end."""
+    import io
+
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_markdown_cell("# a study"),
+        nbformat.v4.new_code_cell("import sys\nsys.stderr.write('\\r3/10 runs, 1.00 runs/s, ETA 7 s')"),
+        nbformat.v4.new_code_cell("print('done')"),
+    ]
+    path = tmp_path / "01_tiny.ipynb"
+    nbformat.write(nb, path)
+    monkeypatch.setattr(reproduce, "notebook_paths", lambda: [path])
+    monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
+    monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
+    out = io.StringIO()
+    times = reproduce.run_notebooks(fast=True, stream=out)
+    text = out.getvalue()
+    assert [name for name, _ in times] == ["01_tiny.ipynb"]
+    assert "01_tiny.ipynb: cell 1/2" in text and "01_tiny.ipynb: cell 2/2" in text
+    assert "3/10 runs, 1.00 runs/s, ETA 7 s" in text and "done" in text
+    assert text.index("cell 1/2") < text.index("3/10 runs") < text.index("cell 2/2") < text.index("done")
