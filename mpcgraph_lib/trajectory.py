@@ -46,6 +46,8 @@ __all__ = [
     "shrink_boxes",
     "time_parameterise",
     "plan_trajectory",
+    "steady_yaw_rate",
+    "steady_yaw_moment",
 ]
 
 
@@ -70,12 +72,17 @@ class TrajectoryConfig:
     speed_fraction : float
         Reference speed limit as a fraction of the vessel's ``u_max``.
     yaw_rate_fraction : float
-        Reference yaw-rate limit as a fraction of ``min(r_max, -r_min)``.
+        Reference yaw-rate limit as a fraction of ``min(r_max, -r_min)`` and of the steady yaw
+        rate the thrusters can hold (:func:`steady_yaw_rate`).
     accel_fraction : float
         Along-path acceleration limit as a fraction of the thrusters' surge force divided by
-        the surge inertia (drag neglected).
+        the surge inertia (drag neglected), and yaw-acceleration limit as the same fraction of
+        their yaw moment divided by the yaw inertia.
     spacing : float
         Largest distance in m between consecutive samples of the timed path.
+    replan_error : float or None
+        Recovery of the tracking controller: plan again from the vessel's position when it is
+        farther than this (m) from the reference point; ``None``: never.
     """
 
     degree: int = 7
@@ -86,6 +93,7 @@ class TrajectoryConfig:
     yaw_rate_fraction: float = 0.8
     accel_fraction: float = 0.5
     spacing: float = 0.02
+    replan_error: float | None = 1.0
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for settings that cannot work."""
@@ -101,6 +109,8 @@ class TrajectoryConfig:
                 raise ConfigError(f"{name} must be in (0, 1], got {value!r}")
         if not (math.isfinite(self.spacing) and 0 < self.spacing <= 1):
             raise ConfigError(f"spacing must be in (0, 1] m, got {self.spacing!r}")
+        if self.replan_error is not None and not (math.isfinite(self.replan_error) and self.replan_error > 0):
+            raise ConfigError(f"replan_error must be a positive number of metres or None, got {self.replan_error!r}")
 
 
 @dataclass(frozen=True)
@@ -441,6 +451,49 @@ def bezier_path(
 # timing
 
 
+def _force_range(row: np.ndarray, F_min: float, F_max: float) -> tuple[float, float]:
+    """Least and greatest value of ``row . F`` over thrusts within ``[F_min, F_max]``."""
+    lo, hi = row * F_min, row * F_max
+    return float(np.sum(np.minimum(lo, hi))), float(np.sum(np.maximum(lo, hi)))
+
+
+def steady_yaw_moment(vessel: Vessel) -> float:
+    """The largest yaw moment the thrusters give in both directions, in N m.
+
+    Parameters
+    ----------
+    vessel : Vessel
+
+    Returns
+    -------
+    float
+    """
+    lo, hi = _force_range(np.asarray(vessel.T, dtype=float)[2], vessel.bounds.F_min, vessel.bounds.F_max)
+    return min(hi, -lo)
+
+
+def steady_yaw_rate(vessel: Vessel) -> float:
+    """The largest steady yaw rate the thrusters can hold against the yaw damping.
+
+    The positive root of ``N_r r + N_rr r^2 = tau_N`` with ``tau_N`` the smaller of the largest
+    yaw moments in both directions (sway coupling neglected).
+
+    Parameters
+    ----------
+    vessel : Vessel
+
+    Returns
+    -------
+    float
+        Yaw rate in rad/s (``inf`` without yaw damping).
+    """
+    tau = steady_yaw_moment(vessel)
+    d1, d2 = float(vessel.D_linear[2, 2]), float(vessel.D_quadratic[2])
+    if d2 > 0:
+        return (-d1 + math.sqrt(d1 * d1 + 4 * d2 * tau)) / (2 * d2)
+    return tau / d1 if d1 > 0 else math.inf
+
+
 def time_parameterise(
     path: BezierPath, vessel: Vessel, config: TrajectoryConfig | None = None, speed0: float = 0.0
 ) -> Trajectory:
@@ -462,13 +515,11 @@ def time_parameterise(
     cfg = config or TrajectoryConfig()
     b = vessel.bounds
     v_cap = cfg.speed_fraction * b.u_max
-    r_cap = cfg.yaw_rate_fraction * min(b.r_max, -b.r_min)
+    r_cap = cfg.yaw_rate_fraction * min(b.r_max, -b.r_min, steady_yaw_rate(vessel))
     surge = np.asarray(vessel.T, dtype=float)[0]
     m_u = float(np.asarray(vessel.M)[0, 0])
-    f_fwd = float(np.sum(np.maximum(surge * b.F_max, surge * b.F_min)))
-    f_back = float(-np.sum(np.minimum(surge * b.F_max, surge * b.F_min)))
-    a_acc = cfg.accel_fraction * f_fwd / m_u
-    a_dec = cfg.accel_fraction * f_back / m_u
+    a_acc = cfg.accel_fraction * _force_range(surge, b.F_min, b.F_max)[1] / m_u
+    a_dec = -cfg.accel_fraction * _force_range(surge, b.F_min, b.F_max)[0] / m_u
     if a_acc <= 0 or a_dec <= 0:
         raise ConfigError(f"vessel {vessel.name!r} has no surge thrust in both directions; cannot time a path")
     seg_len = _arc_lengths(path.points, path.durations)
@@ -481,7 +532,16 @@ def time_parameterise(
     kappa = (dp[:, 0] * ddp[:, 1] - dp[:, 1] * ddp[:, 0]) / speed_par**3
     ds = np.linalg.norm(np.diff(p, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(ds)])
-    vmax = np.minimum(v_cap, r_cap / np.maximum(np.abs(kappa), 1e-9))
+    # yaw acceleration d(kappa v)/dt ~ v^2 dkappa/ds (at constant speed) within the thrusters' means
+    rdot_cap = cfg.accel_fraction * steady_yaw_moment(vessel) / float(np.asarray(vessel.M)[2, 2])
+    dkds = np.abs(np.gradient(kappa, s)) if len(s) > 2 else np.zeros_like(kappa)
+    vmax = np.minimum.reduce(
+        [
+            np.full_like(kappa, v_cap),
+            r_cap / np.maximum(np.abs(kappa), 1e-9),
+            np.sqrt(rdot_cap / np.maximum(dkds, 1e-9)),
+        ]
+    )
     v = vmax.copy()
     v[0] = min(max(speed0, 0.0), vmax[0])
     for i in range(len(v) - 1):
