@@ -268,11 +268,23 @@ def _with_solver(sc: Any, solver: str | None) -> Any:
     return replace(sc, mpc=replace(sc.mpc, solver=solver))
 
 
+def _method(method: str) -> str:
+    """The ``--method`` value, checked (one-line error naming it)."""
+    from .tracking import METHODS, check_method
+
+    try:
+        return check_method(method)
+    except ConfigError:
+        raise ConfigError(f"--method {method!r} is unknown (choose from {', '.join(METHODS)})") from None
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .files import prepare_out_dir
     from .outputs import write_run
-    from .simulate import ActuatorNoise, prepare, run_mission
+    from .simulate import ActuatorNoise, prepare
+    from .tracking import check_method, prepare_baseline, run_method
 
+    method = _method(args.method)
     sc = _with_solver(_scenario_from_args(args), args.solver)
     noise = ActuatorNoise.for_scenario(sc, args.snr, args.snr_db) if args.snr is not None else None
     out = args.out or Path("runs") / f"{sc.name}-seed{args.seed}"
@@ -281,11 +293,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = prepare_out_dir(out, "summary.json", force=args.force)
     print(
         f"{sc.name}: {mission.graph.n_nodes} nodes, route of {len(mission.policy.route)} nodes; "
-        f"NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}",
+        f"NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}; method {method}",
         flush=True,
     )
-    run = run_mission(mission, seed=args.seed, noise=noise)
-    s = write_run(run, mission, out, rrd=not args.no_rrd)
+    baseline = prepare_baseline(mission) if check_method(method) == "trajectory" else None
+    if baseline is not None:
+        print(
+            f"planned path: {baseline.trajectory.length:.1f} m, {baseline.trajectory.duration:.1f} s "
+            f"({baseline.plan_s:.2f} s to plan)",
+            flush=True,
+        )
+    run, controller = run_method(mission, method, baseline, seed=args.seed, noise=noise)
+    s = write_run(run, mission, out, rrd=not args.no_rrd, controller=controller)
     ms = s["mpc"]["solve_ms"]
     print(
         f"{'reached the goal' if s['success'] else 'FAILED: ' + s['reason']} after {s['sim_time_s']:.1f} s "
@@ -301,8 +320,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler is not None:
         raise ConfigError("give either --workers or --scheduler, not both")
+    method = _method(args.method)
     sc = _with_solver(_scenario_from_args(args), args.solver)
-    cfg = StudyConfig(sc, snr=args.snr, snr_db=args.snr_db, seed_base=args.seed)
+    cfg = StudyConfig(sc, snr=args.snr, snr_db=args.snr_db, seed_base=args.seed, method=method)
     s = run_many(
         cfg,
         args.runs,
@@ -446,6 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--force", action="store_true", help="overwrite results already in --out")
     sp.add_argument("--no-rrd", action="store_true", help="do not write the Rerun recording")
     sp.add_argument("--solver", default=None, help=_SOLVER_HELP)
+    sp.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
     sp.set_defaults(func=_cmd_run)
 
     sp = sub.add_parser("montecarlo", help="many noisy runs on one graph (local pool or Dask cluster)")
@@ -462,6 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--force", action="store_true", help="discard a study with other settings in --out")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.add_argument("--solver", default=None, help=_SOLVER_HELP)
+    sp.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
     sp.set_defaults(func=_cmd_montecarlo)
 
     sp = sub.add_parser("view", help="open a .rrd recording in the Rerun viewer")
@@ -477,6 +499,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _POINT_OPTIONS = ("--start", "--goal", "--bbox", "--centre")
+_METHOD_HELP = (
+    "mpc-graph (default: one NMPC per rectangle of the route) or trajectory (the baseline: a smooth "
+    "path through the route's rectangles, tracked by an NMPC with the same settings); written into summary.json"
+)
 _SOLVER_HELP = (
     "NMPC solver: rti (default: one Gauss-Newton SQP step per sample, QP by HPIPM) or ipopt "
     "(the full NLP to convergence, about 5-8 times slower); written into summary.json"

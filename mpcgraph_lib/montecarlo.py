@@ -71,6 +71,7 @@ COLUMNS = (
     "mpc_failures",
     "slack_steps",
     "max_abs_applied_N",
+    "effort_N2s",
 )
 
 #: Keep every k-th position of a run's path in ``trajectories/``.
@@ -103,12 +104,15 @@ class StudyConfig:
         Read ``snr`` in dB.
     seed_base : int
         Run ``i`` uses noise seed ``seed_base + i``.
+    method : str
+        ``"mpc-graph"`` or ``"trajectory"`` (the baseline of :mod:`~mpcgraph_lib.tracking`).
     """
 
     scenario: Scenario
     snr: float
     snr_db: bool = False
     seed_base: int = 0
+    method: str = "mpc-graph"
 
     def identity(self) -> dict[str, Any]:
         """The settings that must match for a resume (JSON-able)."""
@@ -118,6 +122,7 @@ class StudyConfig:
             "snr": self.snr,
             "snr_db": self.snr_db,
             "seed_base": self.seed_base,
+            "method": self.method,
         }
 
 
@@ -159,10 +164,13 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
 # the work of one seed (runs in a worker process)
 
 _MISSIONS: dict[str, Any] = {}
+_BASELINES: dict[str, Any] = {}
 
 
-def run_one_seed(scenario: Scenario, seed: int, snr: float, snr_db: bool = False) -> dict[str, Any]:
-    """Simulate one noisy run; the mission is built once per process and reused.
+def run_one_seed(
+    scenario: Scenario, seed: int, snr: float, snr_db: bool = False, method: str = "mpc-graph"
+) -> dict[str, Any]:
+    """Simulate one noisy run; the mission (and the baseline's plan) is built once per process and reused.
 
     Parameters
     ----------
@@ -173,6 +181,8 @@ def run_one_seed(scenario: Scenario, seed: int, snr: float, snr_db: bool = False
         Thrust-noise SNR.
     snr_db : bool, optional
         Read ``snr`` in dB.
+    method : str, optional
+        ``"mpc-graph"`` or ``"trajectory"``; for the baseline, ``recoveries`` counts re-plans.
 
     Returns
     -------
@@ -180,14 +190,20 @@ def run_one_seed(scenario: Scenario, seed: int, snr: float, snr_db: bool = False
         The ``results.csv`` row (keys :data:`COLUMNS`) and ``"path"``: the decimated positions
         (k, 2) in m as a float32 array.
     """
-    from .simulate import ActuatorNoise, prepare, run_mission
+    from .simulate import ActuatorNoise, prepare
+    from .tracking import check_method, prepare_baseline, run_method
 
     key = repr(scenario)
     mission = _MISSIONS.get(key)
     if mission is None:
         mission = _MISSIONS[key] = prepare(scenario)
+    baseline = None
+    if check_method(method) == "trajectory":
+        baseline = _BASELINES.get(key)
+        if baseline is None:
+            baseline = _BASELINES[key] = prepare_baseline(mission)
     noise = ActuatorNoise.for_scenario(scenario, snr, snr_db)
-    run = run_mission(mission, seed=seed, noise=noise, record_predictions=False)
+    run, _ = run_method(mission, method, baseline, seed=seed, noise=noise, record_predictions=False)
     path = np.vstack([run.X[::TRAJECTORY_STRIDE, :2], run.X[-1:, :2]]).astype(np.float32)
     return {
         "seed": int(seed),
@@ -201,6 +217,7 @@ def run_one_seed(scenario: Scenario, seed: int, snr: float, snr_db: bool = False
         "mpc_failures": int(np.sum(~run.mpc_ok)),
         "slack_steps": int(np.sum(run.slack > 1e-6)),
         "max_abs_applied_N": round(float(np.max(np.abs(run.F_applied))) if run.steps else 0.0, 6),
+        "effort_N2s": round(float(scenario.mpc.dt * np.sum(run.F_cmd**2)), 6),
         "path": path,
     }
 
@@ -216,7 +233,7 @@ def _format_row(row: dict[str, Any]) -> str:
 
 
 #: Converters of the ``results.csv`` columns, in :data:`COLUMNS` order.
-_TYPES: tuple[Callable[[str], Any], ...] = (int, int, str, float, int, int, float, int, int, int, float)
+_TYPES: tuple[Callable[[str], Any], ...] = (int, int, str, float, int, int, float, int, int, int, float, float)
 
 
 def _parse_line(line: str) -> dict[str, Any] | None:
@@ -544,7 +561,7 @@ def _local_results(
         try:
             while True:
                 while len(futs) < limit and (s := next_seed()) is not None:
-                    futs[pool.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db)] = s
+                    futs[pool.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db, cfg.method)] = s
                 if not futs:
                     return
                 done, _ = wait(futs, return_when=FIRST_COMPLETED)
@@ -604,6 +621,7 @@ def _dask_results(
                 s,
                 cfg.snr,
                 cfg.snr_db,
+                cfg.method,
                 key=f"mpcgraph-{cfg.scenario.name}-{digest}-{s}",
                 pure=False,
                 retries=3,
@@ -822,6 +840,7 @@ def summarize(
         reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
     sc = cfg.scenario
     return {
+        "method": cfg.method,
         "scenario": sc.name,
         "map": sc.map,
         "vessel": sc.vessel,

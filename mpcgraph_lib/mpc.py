@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .ocp import SOLVERS, MPCConfig, transcribe
+from .ocp import SOLVERS, MPCConfig, NodeOCP, transcribe
 from .resources import cache_dir
 from .terminal import TerminalIngredients
 from .vessels import Vessel
@@ -216,12 +216,19 @@ class NodeMPC:
         cfg.validate(vessel)
         self.vessel, self.config, self.terminal = vessel, cfg, terminal
         #: the transcribed problem
-        self.ocp = transcribe(vessel, cfg, terminal)
+        self.ocp = self._transcribe(vessel, cfg, terminal)
         self.P, self.alpha = self.ocp.P, self.ocp.alpha
         self.solver_name = cfg.solver
         self._paths = {"rti": self._solve_rti, "ipopt": self._solve_ipopt}
         if cfg.solver == "rti":
             self._build_rti()
+
+    #: suffix of the compiled functions' names (a subclass with another problem sets its own)
+    _kind = ""
+
+    def _transcribe(self, vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None) -> NodeOCP:
+        """The problem this NMPC solves (:func:`~mpcgraph_lib.ocp.transcribe`; a subclass may transcribe another)."""
+        return transcribe(vessel, config, terminal)
 
     # -- solver construction ---------------------------------------------------------------
     def _build_rti(self) -> None:
@@ -231,7 +238,7 @@ class NodeMPC:
         w, p, J, g = (self.ocp.nlp[k] for k in ("x", "p", "f", "g"))
         lam = ca.SX.sym("lam", g.numel())
         L = J  # Gauss-Newton: the cost is exactly quadratic in w
-        name = f"rti_{self.config.solver.replace('-', '_')}_{self.vessel.name.replace('-', '_')}"
+        name = f"rti_{self.config.solver.replace('-', '_')}_{self.vessel.name.replace('-', '_')}{self._kind}"
         lin = ca.Function(name, [w, p, lam], [ca.hessian(L, w)[0], ca.gradient(J, w), g, ca.jacobian(g, w)])
         self._lin = compile_cached(lin)
         qp_structure = {"h": lin.sparsity_out(0), "a": lin.sparsity_out(3)}
@@ -458,8 +465,12 @@ class NodeMPC:
         """
         x = np.asarray(x, dtype=float)
         p = self.parameters(x, rect, ref, heading, goal_node)
-        w0, lam_x, lam_g = self._guess(x, warm)
         switched = warm is None or warm.p is None or not np.array_equal(p[6:], warm.p[6:])
+        return self._solve_parameters(x, p, warm, switched)
+
+    def _solve_parameters(self, x: np.ndarray, p: np.ndarray, warm: WarmStart | None, switched: bool) -> MPCResult:
+        """The common part of a solve: warm start, the configured solver path, timing, result."""
+        w0, lam_x, lam_g = self._guess(x, warm)
         t0 = time.perf_counter()
         try:
             sol = self._paths[self.config.solver](w0, p, lam_x, lam_g, switched)

@@ -36,7 +36,7 @@ from .errors import ConfigError
 from .terminal import TerminalIngredients
 from .vessels import CASADI, Vessel, discrete_step, error_state
 
-__all__ = ["MPCConfig", "NodeOCP", "SOLVERS", "transcribe"]
+__all__ = ["MPCConfig", "NodeOCP", "SOLVERS", "transcribe", "transcribe_tracking"]
 
 #: Solver configurations understood by :class:`~mpcgraph_lib.mpc.NodeMPC` (a new solver path
 #: adds its name here and its ``_solve_<name>`` method there).
@@ -324,18 +324,89 @@ def _box_constraints(vessel: Vessel, cfg: MPCConfig, xn: Any, rect: Any, sp: Any
     """
     import casadi as ca
 
-    b = vessel.bounds
-    mp, mu, mr = cfg.margin
+    mp = cfg.margin[0]
     return ca.vertcat(
         xn[0] + sp - rect[0] - mp,
         rect[2] - mp - xn[0] + sp,
         xn[1] + sp - rect[1] - mp,
         rect[3] - mp - xn[1] + sp,
+        _velocity_constraints(vessel, cfg, xn, sv),
+    )
+
+
+def _velocity_constraints(vessel: Vessel, cfg: MPCConfig, xn: Any, sv: Any) -> Any:
+    """Soft surge (m/s) and yaw-rate (rad/s) bounds (20b-c) on ``x_{k+1}`` sharing the slack ``sv``, each ``>= 0``."""
+    import casadi as ca
+
+    b = vessel.bounds
+    mu, mr = cfg.margin[1], cfg.margin[2]
+    return ca.vertcat(
         xn[3] + sv - b.u_min - mu,
         b.u_max - mu - xn[3] + sv,
         xn[5] + sv - b.r_min - mr,
         b.r_max - mr - xn[5] + sv,
     )
+
+
+def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None = None) -> NodeOCP:
+    """Transcribe the trajectory baseline's tracking NMPC (see :mod:`~mpcgraph_lib.tracking`).
+
+    The same multiple shooting, model, weights, thrust bounds and softened surge and yaw-rate
+    bounds as :func:`transcribe`, with a moving reference instead of a target frame and no
+    rectangle: the parameters are ``p = [x_0 (6), x_ref,0 (6), ..., x_ref,N (6)]`` and the error
+    of stage ``k`` is the :func:`~mpcgraph_lib.vessels.error_state` in the frame of
+    ``x_ref,k`` minus the reference velocities ``[u_ref, v_ref, r_ref]``.  One slack per stage.
+
+    Parameters
+    ----------
+    vessel : Vessel
+        Prediction model and bounds.
+    config : MPCConfig
+        Horizon, weights, margins.
+    terminal : TerminalIngredients or None, optional
+        Source of the terminal weight ``P`` (its region is not imposed); ``None``:
+        ``terminal_scale * Q``.
+
+    Returns
+    -------
+    NodeOCP
+        ``alpha`` is ``None``.
+    """
+    import casadi as ca
+
+    cfg = config
+    N, nF, nx = cfg.horizon, vessel.n_thrusters, 6
+    Qd, Rd = cfg.weights(vessel)
+    P, _ = _terminal_weight(cfg, terminal, Qd)
+    xs, Fs = ca.SX.sym("x", nx), ca.SX.sym("F", nF)
+    step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
+    p = ca.SX.sym("p", nx * (N + 2))
+    refs = [p[nx * (k + 1) : nx * (k + 2)] for k in range(N + 1)]
+    Q, R = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd))
+
+    def err(xk: Any, ref: Any) -> Any:
+        return error_state(xk, ref[0:2], ref[2], CASADI) - ca.vertcat(0, 0, 0, ref[3], ref[4], ref[5])
+
+    blocks = _Blocks()
+    J = 0
+    X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+    for k in range(N):
+        U = ca.SX.sym(f"u{k}", nF + 1)
+        Fk, sv = U[:nF], U[nF]
+        blocks.add_w(k, X[k], [-ca.inf] * nx, [ca.inf] * nx)
+        blocks.add_w(k, U, [vessel.bounds.F_min] * nF + [0.0], [vessel.bounds.F_max] * nF + [ca.inf])
+        ek = err(X[k], refs[k])
+        J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
+        J += cfg.soft_l1 * sv + cfg.soft_l2 * sv**2
+        xn = step(X[k], Fk)
+        blocks.add_g(k, _GAP, X[k + 1] - xn, [0.0] * nx, [0.0] * nx)
+        if k == 0:
+            blocks.add_g(k, _PIN, X[0] - p[0:6], [0.0] * nx, [0.0] * nx)
+        blocks.add_g(k, _BOX, _velocity_constraints(vessel, cfg, xn, sv), [0.0] * 4, [ca.inf] * 4)
+    blocks.add_w(N, X[N], [-ca.inf] * nx, [ca.inf] * nx)
+    eN = err(X[N], refs[N])
+    J += ca.mtimes([eN.T, ca.DM(P), eN])
+    return _ocp(blocks, {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}, step, N, nF, P, None)
 
 
 def _ocp(blocks: _Blocks, nlp: dict[str, Any], step: Any, N: int, nF: int, P: Any, alpha: Any) -> NodeOCP:

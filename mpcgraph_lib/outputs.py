@@ -50,7 +50,7 @@ def trajectory_csv(run: Run, thruster_names: list[str] | tuple[str, ...]) -> str
     return "\n".join(lines) + "\n"
 
 
-def write_run(run: Run, mission: Mission, out: str | Path, rrd: bool = True) -> dict[str, Any]:
+def write_run(run: Run, mission: Mission, out: str | Path, rrd: bool = True, controller: Any = None) -> dict[str, Any]:
     """Write ``summary.json``, ``trajectory.csv``, ``graph.json``, ``route.json`` and ``run.rrd``.
 
     Every file is written atomically; ``summary.json`` comes last, so its presence marks a
@@ -64,6 +64,9 @@ def write_run(run: Run, mission: Mission, out: str | Path, rrd: bool = True) -> 
         Existing output folder (see :func:`prepare_out_dir`).
     rrd : bool, optional
         Also write the Rerun recording.
+    controller : tracking.TrackingController, optional
+        The trajectory baseline's controller of the run (its plans go into the recording and
+        the summary); ``None`` for an MPC-Graph run.
 
     Returns
     -------
@@ -77,8 +80,8 @@ def write_run(run: Run, mission: Mission, out: str | Path, rrd: bool = True) -> 
     if rrd:
         from .recording import to_rrd
 
-        to_rrd(run, mission, out / "run.rrd")
-    summary = run_summary(run, mission)
+        to_rrd(run, mission, out / "run.rrd", plans=None if controller is None else controller.plans)
+    summary = run_summary(run, mission, controller)
     write_json_atomic(out / "summary.json", summary)
     return summary
 
@@ -95,13 +98,16 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def run_summary(run: Run, mission: Mission) -> dict[str, Any]:
+def run_summary(run: Run, mission: Mission, controller: Any = None) -> dict[str, Any]:
     """The ``summary.json`` document of a run (design's contract).
 
     Parameters
     ----------
     run : Run
     mission : Mission
+    controller : tracking.TrackingController, optional
+        The trajectory baseline's controller: ``method`` is then ``"trajectory"`` and a
+        ``trajectory`` section is added (:func:`~mpcgraph_lib.tracking.baseline_summary`).
 
     Returns
     -------
@@ -109,7 +115,8 @@ def run_summary(run: Run, mission: Mission) -> dict[str, Any]:
     """
     sc = mission.scenario
     ms = run.solve_ms if run.steps else np.array([np.nan])
-    return {
+    doc = {
+        "method": "mpc-graph" if controller is None else "trajectory",
         "success": bool(run.success),
         "reason": run.reason,
         "scenario": sc.name,
@@ -141,3 +148,8 @@ def run_summary(run: Run, mission: Mission) -> dict[str, Any]:
         "violations": violations(run, mission),
         "versions": _versions(),
     }
+    if controller is not None:
+        from .tracking import baseline_summary
+
+        doc["trajectory"] = baseline_summary(controller)
+    return doc

@@ -102,6 +102,21 @@ class Policy:
         best = inside[np.argmin(self.cost_to_go[inside])]
         return int(best) if np.isfinite(self.cost_to_go[best]) else -1
 
+    def route_from(self, node: int) -> list[int]:
+        """The policy's route from a node to the goal node.
+
+        Parameters
+        ----------
+        node : int
+            Start node id (one that reaches the goal).
+
+        Returns
+        -------
+        list of int
+            Node ids from ``node`` to :attr:`goal_id`.
+        """
+        return _follow(self.next_node, int(node), self.goal_id)
+
     def route_refs(self) -> tuple[np.ndarray, np.ndarray]:
         """Reference points (k, 2) in m and headings (k,) in rad of the route's nodes."""
         ids = np.asarray(self.route)

@@ -13,6 +13,7 @@ Entity tree (x east, y north, metres; timelines ``step`` (sequence) and ``sim_ti
     world/usv/trail               travelled path up to each step (thinned to ~200 points)
     world/mpc/prediction          predicted positions of each plan
     world/mpc/rect                the active rectangle
+    world/plan                    the trajectory baseline's planned path, from each (re-)planning time
     plots/inputs/F{j}_cmd, F{j}_applied    thruster forces in N, with bounds
     plots/states/{u,v,r}          surge, sway (m/s) and yaw rate (rad/s), with bounds
     plots/solver/solve_ms         NMPC solve time per step in ms
@@ -44,6 +45,7 @@ _COLORS = {
     "usv": [20, 120, 20],
     "pred": [240, 120, 0],
     "active": [30, 60, 200],
+    "plan": [200, 0, 200],
 }
 
 
@@ -98,7 +100,14 @@ def _boxes(rects: np.ndarray) -> dict[str, np.ndarray]:
     return {"mins": r[:, :2], "sizes": r[:, 2:] - r[:, :2]}
 
 
-def to_rrd(run: Any, mission: Any, path: str | Path, description: str = "", recording_id: str | None = None) -> Path:
+def to_rrd(
+    run: Any,
+    mission: Any,
+    path: str | Path,
+    description: str = "",
+    recording_id: str | None = None,
+    plans: list[tuple[float, Any]] | None = None,
+) -> Path:
     """Write one run, with its map, graph and route, to a Rerun ``.rrd`` file.
 
     The file is written to a temporary name and renamed when complete.
@@ -115,6 +124,8 @@ def to_rrd(run: Any, mission: Any, path: str | Path, description: str = "", reco
         Extra markdown for the ``description`` entity.
     recording_id : str, optional
         Recording id; default ``"<scenario>-seed<seed>"``.
+    plans : list of (float, trajectory.Trajectory), optional
+        The trajectory baseline's plans with the time in s each was made (``world/plan``).
 
     Returns
     -------
@@ -131,6 +142,12 @@ def to_rrd(run: Any, mission: Any, path: str | Path, description: str = "", reco
     try:
         _log_static(rec, run, mission, description)
         _log_series(rec, run, mission)
+        for t, tr in plans or []:
+            k = int(round(t / mission.scenario.mpc.dt))
+            rec.set_time("step", sequence=k)
+            rec.set_time("sim_time", duration=t)
+            xy = tr.xy[:: max(1, len(tr.xy) // 500)]
+            rec.log("world/plan", rr.LineStrips2D([np.vstack([xy, tr.xy[-1:]])], colors=_COLORS["plan"], radii=0.04))
     finally:
         rec.flush()
         rec.disconnect()

@@ -22,6 +22,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .ocp import MPCConfig
+from .trajectory import TrajectoryConfig
 from .vessels import Vessel
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "custom_scenario", "mpc_weights", "SeedSpread", "median_graph_seed"]
@@ -60,6 +61,8 @@ class Scenario:
         ``"per-thruster"`` (see :class:`~mpcgraph_lib.simulate.ActuatorNoise`).
     noise_hold : int
         Control intervals for which one noise draw is held (1: white at the sampling rate).
+    trajectory : TrajectoryConfig
+        Path, timing and recovery of the trajectory baseline (``--method trajectory``).
     description : str
         Free text.
     """
@@ -77,6 +80,7 @@ class Scenario:
     saturation: float = 25.0
     noise_power: str = "pooled"
     noise_hold: int = 1
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     description: str = ""
 
 
@@ -109,6 +113,9 @@ SCENARIOS: dict[str, Scenario] = {
             margin=(0.4, 0.01, 0.02),
         ),
         t_max=600.0,
+        # the baseline's reference speed: 1.2 m/s as in the arena (0.8 u_max there); at 2.4 m/s
+        # the differential hull cannot follow the harbour's bends (see docs/decisions.md)
+        trajectory=TrajectoryConfig(speed_fraction=0.4, replan_error=2.0),
         description="Paper Sec. V.B: differential-thrust USV (2 stern thrusters) in Pearl Harbor at 1:50",
     ),
 }

@@ -32,6 +32,7 @@ PUBLIC_MODULES = [
     "reproduce",
     "errors",
     "trajectory",
+    "tracking",
 ]
 OPTIONAL_MODULES = [
     "plotting",

@@ -179,7 +179,7 @@ def test_dask_task_keys_tell_studies_apart(monkeypatch):
         def nthreads(self):
             return {"tcp://127.0.0.1:1": 1, "tcp://127.0.0.1:2": 2}
 
-        def submit(self, fn, scenario, seed, snr, snr_db, key=None, pure=True, retries=0):
+        def submit(self, fn, scenario, seed, snr, snr_db, method="mpc-graph", key=None, pure=True, retries=0):
             assert fn is montecarlo.run_one_seed and not pure and retries >= 1
             submitted.append(key)
             return Done({"seed": seed})
@@ -410,6 +410,7 @@ def test_read_results_keeps_only_complete_rows(tmp_path):
                 "mpc_failures": 0,
                 "slack_steps": 0,
                 "max_abs_applied_N": 25.0,
+                "effort_N2s": 120.5,
             }
         )
         for s in (4, 1, 3)
@@ -430,6 +431,7 @@ def test_read_results_keeps_only_complete_rows(tmp_path):
         "mpc_failures": 0,
         "slack_steps": 0,
         "max_abs_applied_N": 25.0,
+        "effort_N2s": 120.5,
     }
     f.write_text("".join(good))  # no header: still read
     assert [r["seed"] for r in read_results(f)] == [1, 3, 4]
