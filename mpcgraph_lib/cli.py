@@ -403,6 +403,11 @@ def _snr_db_option(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _control_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--solver", default=None, help=_SOLVER_HELP)
+    p.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mpcgraph`` command."""
     p = _Parser(prog="mpcgraph", description="MPC-Graph: NMPC over a sparse neighborhood graph for USVs")
@@ -465,8 +470,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default=None, help="output folder (default runs/SCENARIO-seedN)")
     sp.add_argument("--force", action="store_true", help="overwrite results already in --out")
     sp.add_argument("--no-rrd", action="store_true", help="do not write the Rerun recording")
-    sp.add_argument("--solver", default=None, help=_SOLVER_HELP)
-    sp.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
+    _control_options(sp)
     sp.set_defaults(func=_cmd_run)
 
     sp = sub.add_parser("montecarlo", help="many noisy runs on one graph (local pool or Dask cluster)")
@@ -482,8 +486,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, help="output folder; a stopped study there is resumed")
     sp.add_argument("--force", action="store_true", help="discard a study with other settings in --out")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
-    sp.add_argument("--solver", default=None, help=_SOLVER_HELP)
-    sp.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
+    _control_options(sp)
     sp.set_defaults(func=_cmd_montecarlo)
 
     sp = sub.add_parser("view", help="open a .rrd recording in the Rerun viewer")

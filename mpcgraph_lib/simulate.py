@@ -43,6 +43,7 @@ __all__ = [
     "run_mission",
     "violations",
     "closed_loop_cost",
+    "failed_result",
     "OUTCOMES",
     "RECT_TOL",
     "MAX_SNR_DB",
@@ -501,7 +502,7 @@ class NodeMPCController:
                 warm=self.warm,
             )
         except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
-            res = _failed_result(self.mission, x, exc)
+            res = failed_result(self.mission, x, exc)
         if res.warm is not None:
             self.warm = res.warm
         return res
@@ -692,7 +693,22 @@ def run_mission(
     return log.run(mission, reason, seed, noise, record_predictions)
 
 
-def _failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> MPCResult:
+def failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> MPCResult:
+    """The result of a solve that raised: failed, zero thrust, the state held over the horizon.
+
+    Parameters
+    ----------
+    mission : Mission
+        Its horizon and number of thrusters.
+    x : (6,) ndarray
+        Measured state (m, m, rad, m/s, m/s, rad/s).
+    exc : BaseException
+        What the solve raised (its first line becomes the status).
+
+    Returns
+    -------
+    MPCResult
+    """
     N, m = mission.scenario.mpc.horizon, mission.vessel.n_thrusters
     return MPCResult(
         F=np.zeros(m),

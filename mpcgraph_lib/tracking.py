@@ -243,7 +243,7 @@ class TrackingController:
         -------
         MPCResult
         """
-        from .simulate import _failed_result
+        from .simulate import failed_result
 
         mission, cfg = self.baseline.mission, self.baseline.config
         dt, N = mission.scenario.mpc.dt, mission.scenario.mpc.horizon
@@ -259,7 +259,7 @@ class TrackingController:
         try:
             res = self.baseline.mpc.track(x, refs, self.warm, replanned)
         except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
-            res = _failed_result(mission, x, exc)
+            res = failed_result(mission, x, exc)
         if res.warm is not None:
             self.warm = res.warm
         return res
