@@ -17,9 +17,19 @@ import shapely
 
 from .maps import Map
 
-__all__ = ["CellGrid", "rasterise", "grow_square", "expand_along"]
+__all__ = ["CellGrid", "rasterise", "grow_square", "expand_along", "BYTES_PER_CELL", "MAX_GRID_BYTES"]
 
 Cells = tuple[int, int, int, int]
+
+#: Cells rasterised at once: each holds a shapely box of a few hundred bytes while it is tested.
+RASTER_CHUNK_CELLS = 250_000
+
+#: Memory a grid takes per cell in bytes: the blocked flag (1) and the summed-area table
+#: (8), plus its two int64 cumulative sums while it is built (16), rounded up.
+BYTES_PER_CELL = 26
+
+#: Largest grid :func:`rasterise` and :class:`CellGrid` are asked to hold, in bytes.
+MAX_GRID_BYTES = 640 * 2**20
 
 
 def rasterise(
@@ -45,13 +55,20 @@ def rasterise(
     (nx, ny) bool ndarray
         True where the closed cell leaves the workspace or meets an (inflated) obstacle.
     """
-    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    boxes = shapely.box(x0 + ii * dx, y0 + jj * dy, x0 + (ii + 1) * dx, y0 + (jj + 1) * dy)
     obst = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
-    blocked = ~shapely.covered_by(boxes, m.workspace)
+    shapely.prepare(m.workspace)
     if not obst.is_empty:
         shapely.prepare(obst)
-        blocked |= shapely.intersects(obst, boxes)
+    blocked = np.empty((nx, ny), dtype=bool)
+    jj = np.arange(ny)
+    rows = max(1, RASTER_CHUNK_CELLS // max(1, ny))  # a few hundred bytes per box: bounded memory
+    for i0 in range(0, nx, rows):
+        ii = np.arange(i0, min(nx, i0 + rows))[:, None]
+        boxes = shapely.box(x0 + ii * dx, y0 + jj * dy, x0 + (ii + 1) * dx, y0 + (jj + 1) * dy)
+        part = ~shapely.covers(m.workspace, boxes)
+        if not obst.is_empty:
+            part |= shapely.intersects(obst, boxes)
+        blocked[i0 : i0 + len(ii)] = part
     return blocked
 
 

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .cellgrid import CellGrid, expand_along, grow_square, rasterise
+from .cellgrid import BYTES_PER_CELL, MAX_GRID_BYTES, CellGrid, expand_along, grow_square, rasterise
 from .errors import ConfigError, MapError
 from .maps import Map
 
@@ -607,8 +607,11 @@ def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
     W, H = xmax - xmin, ymax - ymin
     delta = cfg.delta if cfg.delta is not None else 0.01 * max(W, H)
     nx, ny = max(1, round(W / delta)), max(1, round(H / delta))
-    if nx * ny > 25_000_000:
-        raise ConfigError(f"delta = {delta!r} m gives {nx} x {ny} cells; choose a coarser expansion step")
+    if nx * ny * BYTES_PER_CELL > MAX_GRID_BYTES:
+        raise ConfigError(
+            f"delta = {delta!r} m gives {nx} x {ny} cells, about {nx * ny * BYTES_PER_CELL / 2**20:.0f} MiB, "
+            f"more than the limit of {MAX_GRID_BYTES / 2**20:.0f} MiB; choose a coarser expansion step"
+        )
     dx, dy = W / nx, H / ny
     max_side = cfg.max_side if cfg.max_side is not None else cfg.max_side_frac * max(W, H)
     cg = CellGrid(rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))
