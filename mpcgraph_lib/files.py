@@ -28,6 +28,7 @@ from .errors import ConfigError
 
 __all__ = [
     "to_jsonable",
+    "read_at_most",
     "write_all",
     "write_bytes_atomic",
     "write_text_atomic",
@@ -201,6 +202,28 @@ def write_npy_atomic(path: str | Path, array: np.ndarray) -> Path:
     buf = io.BytesIO()
     np.save(buf, np.asarray(array), allow_pickle=False)
     return write_bytes_atomic(path, buf.getvalue())
+
+
+def read_at_most(path: str | Path, limit: int) -> bytes | None:
+    """The content of a file, or ``None`` when it holds more than ``limit`` bytes.
+
+    Reads at most ``limit + 1`` bytes whatever the file's reported size (a file growing
+    meanwhile, or one whose size the system reports as 0), so memory stays bounded.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    limit : int
+        Largest accepted size in bytes.
+
+    Returns
+    -------
+    bytes or None
+    """
+    with open(path, "rb") as fh:
+        data = fh.read(limit + 1)
+    return None if len(data) > limit else data
 
 
 def _on_pseudo_fs(path: Path) -> bool:

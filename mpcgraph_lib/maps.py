@@ -27,14 +27,18 @@ from shapely.geometry import MultiPolygon, Polygon, box, shape
 from shapely.validation import explain_validity
 
 from .errors import MapError
+from .files import read_at_most
 from .resources import data_dir
 
-__all__ = ["Map", "load_map", "map_from_geojson", "builtin_maps", "MAX_MAP_BYTES", "MAX_COORD_M"]
+__all__ = ["Map", "load_map", "map_from_geojson", "builtin_maps", "MAX_MAP_BYTES", "MAX_COORD_M", "MAX_MAP_VERTICES"]
 
 #: Map files larger than this are refused before parsing (bytes).
 MAX_MAP_BYTES = 64 * 1024 * 1024
 #: Coordinates beyond this magnitude (m) are refused as absurd for a local metric frame.
 MAX_COORD_M = 1.0e7
+#: Most vertices a map may have in all its polygons: validating, unioning and rasterising a
+#: workspace of 1.5 M vertices took minutes; a harbour at model scale needs a few thousand.
+MAX_MAP_VERTICES = 500_000
 
 
 @dataclass(frozen=True)
@@ -176,10 +180,11 @@ def load_map(name_or_path: str | Path) -> Map:
     """
     path, source = _resolve(name_or_path)
     size = path.stat().st_size
-    if size > MAX_MAP_BYTES:
+    data = None if size > MAX_MAP_BYTES else read_at_most(path, MAX_MAP_BYTES)
+    if data is None:
         raise MapError(f"{path}: map file is {size} bytes, more than the limit of {MAX_MAP_BYTES} bytes")
     try:
-        doc = json.loads(path.read_bytes())
+        doc = json.loads(data)
     except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError, integers beyond the digit limit
         raise MapError(f"{path}: not valid JSON ({exc})") from None
     except RecursionError:
@@ -188,7 +193,8 @@ def load_map(name_or_path: str | Path) -> Map:
     return map_from_geojson(doc, name=default_name, source=source)
 
 
-def _check_coords(coords: Any, where: str, depth: int = 0) -> None:
+def _check_coords(coords: Any, where: str, depth: int = 0) -> int:
+    """Check nested GeoJSON coordinates; the number of positions they hold."""
     if depth > 4:
         raise MapError(f"{where}: coordinates nested too deeply")
     if not isinstance(coords, list):
@@ -202,9 +208,8 @@ def _check_coords(coords: Any, where: str, depth: int = 0) -> None:
                 raise MapError(f"{where}: coordinate {c!r} is not finite")
             if abs(c) > MAX_COORD_M:
                 raise MapError(f"{where}: coordinate {c!r} m is beyond {MAX_COORD_M:g} m (not a local metric frame?)")
-        return
-    for c in coords:
-        _check_coords(c, where, depth + 1)
+        return 1
+    return sum(_check_coords(c, where, depth + 1) for c in coords)
 
 
 def _check_rings(geom: dict, where: str) -> None:
@@ -274,6 +279,7 @@ def map_from_geojson(doc: Any, name: str = "map", source: str = "<geojson>") -> 
     workspaces: list[Polygon] = []
     obstacles: list[Any] = []
     warnings: list[str] = []
+    vertices = 0
     for i, feat in enumerate(feats):
         where = f"{src}: feature {i}"
         if not isinstance(feat, dict) or feat.get("type") != "Feature":
@@ -288,7 +294,12 @@ def map_from_geojson(doc: Any, name: str = "map", source: str = "<geojson>") -> 
             raise MapError(f"{where} ({role}): geometry must be a Polygon or MultiPolygon, got {gtype!r}")
         if role == "workspace" and geom["type"] != "Polygon":
             raise MapError(f"{where}: the workspace must be a single Polygon, got {geom['type']!r}")
-        _check_coords(geom.get("coordinates"), where)
+        vertices += _check_coords(geom.get("coordinates"), where)
+        if vertices > MAX_MAP_VERTICES:
+            raise MapError(
+                f"{src}: more than {MAX_MAP_VERTICES} vertices (at feature {i}); simplify the shoreline "
+                "first (e.g. 'mpcgraph map import --simplify', or shapely's simplify at about a grid cell)"
+            )
         _check_rings(geom, where)
         try:
             g = shape(geom)

@@ -34,12 +34,14 @@ from typing import Any
 import numpy as np
 
 from .errors import VesselError
+from .files import read_at_most
 from .resources import data_dir
 
 __all__ = [
     "Vessel",
     "Bounds",
     "STATE_NAMES",
+    "MAX_VESSEL_BYTES",
     "load_vessel",
     "vessel_from_dict",
     "builtin_vessels",
@@ -54,6 +56,9 @@ __all__ = [
 ]
 
 STATE_NAMES = ("x", "y", "psi", "u", "v", "r")
+
+#: Vessel files larger than this are refused before parsing (bytes; the built-in ones are ~3 kB).
+MAX_VESSEL_BYTES = 1024 * 1024
 
 #: Numeric algebra for :func:`state_derivative` (numpy arrays, broadcasting over leading axes).
 NUMPY = SimpleNamespace(
@@ -551,11 +556,15 @@ def load_vessel(name_or_path: str | Path) -> Vessel:
     Raises
     ------
     VesselError
-        Unknown name, missing file, malformed TOML or an invalid parameter.
+        Unknown name, missing file, a file over :data:`MAX_VESSEL_BYTES`, malformed TOML or an
+        invalid parameter.
     """
     path = _resolve(name_or_path)
+    data = read_at_most(path, MAX_VESSEL_BYTES)
+    if data is None:
+        raise VesselError(f"{path}: vessel file is larger than the limit of {MAX_VESSEL_BYTES} bytes")
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        doc = tomllib.loads(data.decode("utf-8"))
     except ValueError as exc:  # TOMLDecodeError, UnicodeDecodeError, integers beyond the digit limit
         msg = str(exc).splitlines()
         raise VesselError(f"{path}: not valid TOML ({msg[0] if msg else type(exc).__name__})") from None
