@@ -593,7 +593,9 @@ def _dask_client(address: str) -> Any:
     try:
         return Client(address, timeout="20s")
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise ConfigError(f"cannot reach the Dask scheduler at {address!r} ({exc})", arguments=("scheduler",)) from None
+        raise ConfigError(
+            f"scheduler {address!r}: cannot reach the Dask scheduler ({exc})", arguments=("scheduler",)
+        ) from None
 
 
 def _dask_results(

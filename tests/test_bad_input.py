@@ -8,13 +8,16 @@ nothing written.  No test here simulates a mission: every case fails before the 
 from __future__ import annotations
 
 import os
+import re
+import stat
 from pathlib import Path
 
+import numpy as np
 import pytest
 from cli_checks import assert_user_error, run
 from mapdocs import collection, feature, ring, write_json
 
-from mpcgraph_lib import maps, simulate
+from mpcgraph_lib import maps, simulate, vessels
 
 FOUR = ["--map", "four-obstacles", "--vessel", "fully-actuated"]
 OBSTACLE_POINT = "13,11"  # inside the first obstacle of four-obstacles (its representative point)
@@ -48,6 +51,47 @@ def test_map_of_several_hundred_mb_is_refused_by_size(tmp_path, capsys):
     code = run(["graph", "--map", str(big), "--out", str(out)])
     assert_user_error(capsys, code, "huge.geojson", str(300 * 2**20), f"limit of {maps.MAX_MAP_BYTES} bytes")
     assert tree(tmp_path) == before
+
+
+def test_vessel_file_of_gigabytes_is_refused_by_size(tmp_path, capsys):
+    big = tmp_path / "huge.toml"
+    with open(big, "wb") as f:
+        f.truncate(3 * 2**30)  # sparse: 3 GB of size, never read whole
+    code = run(["vessel", "show", str(big)])
+    assert_user_error(capsys, code, "huge.toml", f"limit of {vessels.MAX_VESSEL_BYTES} bytes")
+
+
+def test_map_of_too_many_vertices_is_refused_naming_the_limit(tmp_path, capsys):
+    n = maps.MAX_MAP_VERTICES + 10
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    circle = np.column_stack([50 + 40 * np.cos(t), 50 + 40 * np.sin(t)]).round(3).tolist()
+    path = write_json(tmp_path / "dense.geojson", collection(feature("workspace", [[*circle, circle[0]]])))
+    code = run(["graph", "--map", str(path)])
+    assert_user_error(capsys, code, "dense.geojson", f"more than {maps.MAX_MAP_VERTICES} vertices", "simplify")
+
+
+def test_grid_beyond_the_memory_limit_is_refused_before_rasterising(tmp_path, capsys):
+    from mpcgraph_lib import cellgrid
+
+    doc = collection(feature("workspace", [ring(0, 0, 1000, 1000)]), name="fine", graph_defaults={"delta": 0.01})
+    path = write_json(tmp_path / "fine.geojson", doc)
+    code = run(["graph", "--map", str(path)])
+    assert_user_error(capsys, code, "100000 x 100000 cells", f"limit of {cellgrid.MAX_GRID_BYTES // 2**20} MiB")
+
+
+def test_forward_only_vessel_has_no_terminal_ingredients_with_the_reason(tmp_path, capsys):
+    """F_min = 0 (and a speed bound of ~0) put the rest point on a bound: no terminal region,
+    said in one line (exit 0: it is an answer), instead of a division by zero."""
+    from mpcgraph_lib.resources import data_dir
+
+    text = (data_dir("vessels") / "fully-actuated.toml").read_text()
+    for bound, new in (("F_min", "0.0"), ("u_max", "1e-12")):
+        path = tmp_path / f"{bound}.toml"
+        path.write_text(re.sub(rf"^{bound} = {{ value = [-0-9.e]+", f"{bound} = {{ value = {new}", text, flags=re.M))
+        assert run(["terminal", "--vessel", str(path)]) == 0
+        out, err = capsys.readouterr()
+        assert err == "" and out.count("\n") == 1, (out, err)
+        assert f"the rest point lies on the bound {bound} = {float(new):g}" in out, out
 
 
 # ---------------------------------------------------------------------------------------
@@ -206,6 +250,66 @@ def test_graph_defaults_of_wrong_type_or_absurd_size_name_the_key(key, value, tm
     doc = collection(feature("workspace", [ring(0, 0, 20, 10)]), name="bad-defaults", graph_defaults={key: value})
     path = write_json(tmp_path / "bad.geojson", doc)
     assert_user_error(capsys, run(["graph", "--map", str(path)]), "graph_defaults", key, repr(value)[:6])
+
+
+@pytest.mark.parametrize("cmd", ["graph", "route"])
+@pytest.mark.parametrize("kind", ["character device", "fifo"])
+def test_force_never_replaces_a_device_or_a_fifo(cmd, kind, tmp_path, capsys):
+    if kind == "fifo":
+        target = tmp_path / "pipe"
+        os.mkfifo(target)
+    else:
+        target = Path("/dev/null")
+    argv = [cmd, "--map", "four-obstacles", "--out", str(target), "--force"]
+    if cmd == "route":
+        argv += ["--start", "3,3", "--goal", "37,37"]
+    # /dev is refused as a whole (a pseudo file system); a FIFO elsewhere as not a regular file
+    needle = "is not a regular file" if kind == "fifo" else "kernel pseudo file system"
+    assert_user_error(capsys, run(argv), str(target), needle)
+    mode = target.stat().st_mode
+    assert stat.S_ISFIFO(mode) if kind == "fifo" else stat.S_ISCHR(mode)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["graph", "--map", "four-obstacles", "--out", "/proc/mpcgraph-graph.json"],
+        ["graph", "--map", "four-obstacles", "--out", "/sys/kernel/mpcgraph.json", "--force"],
+        ["run", "--scenario", "fully-actuated", "--out", "/proc/mpcgraph-run"],
+        ["montecarlo", "--scenario", "fully-actuated", "--runs", "2", "--out", "/sys/mpcgraph-study", "--quiet"],
+    ],
+)
+def test_out_under_proc_or_sys_is_one_line(argv, capsys, no_nmpc):
+    assert_user_error(capsys, run(argv), "--out", "kernel pseudo file system")
+
+
+def test_view_port_out_of_range(tmp_path, capsys):
+    rrd = tmp_path / "run.rrd"
+    rrd.write_bytes(b"")
+    assert_user_error(capsys, run(["view", str(rrd), "--web", "--port", "99999"]), "--port", "'99999'")
+
+
+def test_unreachable_scheduler_leaves_nothing_behind(tmp_path, capsys):
+    out = tmp_path / "study"
+    out.mkdir()
+    code = run(
+        ["montecarlo", "--scenario", "fully-actuated", "--runs", "2", "--scheduler", "tcp://127.0.0.1:1",
+         "--out", str(out), "--quiet"]
+    )  # fmt: skip
+    assert_user_error(capsys, code, "--scheduler", "cannot reach the Dask scheduler")
+    assert list(out.iterdir()) == []
+
+
+def test_library_errors_name_arguments_and_the_cli_names_flags(tmp_path, capsys):
+    from mpcgraph_lib.errors import ConfigError
+    from mpcgraph_lib.files import prepare_out_dir
+
+    (tmp_path / "summary.json").write_text("{}")
+    with pytest.raises(ConfigError) as info:
+        prepare_out_dir(tmp_path, "summary.json")
+    assert "--" not in str(info.value) and "set force to overwrite" in str(info.value)
+    code = run(["run", "--scenario", "fully-actuated", "--out", str(tmp_path)])
+    assert_user_error(capsys, code, f"--out {str(tmp_path)!r}", "use --force to overwrite")
 
 
 # ---------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import os
 import signal
 import subprocess
@@ -400,3 +401,161 @@ def test_lost_dask_worker_every_seed_done_once(reference, tmp_path, append_log):
     assert seeds_appended(append_log[-1]) == Counter(range(RUNS))
     assert_same_study(reference, out)
     assert th.summary["workers"] >= 1
+
+
+# ---------------------------------------------------------------------------------------
+# two studies in one folder; SIGTERM and SIGHUP
+
+
+def study_cmd(script: Path, out: Path, snr: str = "1", runs: int = RUNS) -> list[str]:
+    return [
+        sys.executable,
+        str(script),
+        "montecarlo",
+        "--scenario",
+        FAST_NAME,
+        "--runs",
+        str(runs),
+        "--workers",
+        "2",
+        "--snr",
+        snr,
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+
+
+def test_second_study_in_the_folder_is_refused_and_sigterm_stops_the_first(tmp_path):
+    """The lock: a second study into a running study's folder (other settings, so it would
+    discard the first's results) gets one line naming the running pid and changes nothing.
+    SIGTERM to the first's main process only: it ends its workers and the resource tracker,
+    keeps every finished row, and exits 143, as Ctrl-C does."""
+    script = tmp_path / "mpcgraph_test_cli.py"
+    script.write_text(SCRIPT)
+    out = tmp_path / "study"
+    long = 100 * RUNS  # still running while the second study starts (about 0.1 s a run)
+    first = subprocess.Popen(
+        study_cmd(script, out, runs=long), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        wait_for(lambda: data_lines(out / "results.csv") >= 1 or first.poll() is not None, 90, "a first result")
+        assert first.poll() is None, first.communicate()
+        second = subprocess.run(
+            study_cmd(script, out, snr="2") + ["--force"], cwd=tmp_path, capture_output=True, text=True, timeout=120
+        )
+        assert second.returncode == 2, second.stderr
+        assert second.stderr.count("\n") == 1 and "Traceback" not in second.stderr, second.stderr
+        assert f"is in use by a running study (pid {first.pid})" in second.stderr, second.stderr
+        assert json.loads((out / "study.json").read_text())["snr"] == 1.0  # the first's settings stand
+        rows_before_term = data_lines(out / "results.csv")
+        os.kill(first.pid, signal.SIGTERM)
+        stdout, stderr = first.communicate(timeout=60)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert first.returncode == 128 + signal.SIGTERM, (first.returncode, stderr)
+    assert stderr == "mpcgraph montecarlo: interrupted (SIGTERM)\n", stderr
+    wait_for(lambda: not group_alive(first.pid), 10, "the workers and the resource tracker to end")
+    got = read_results(out / "results.csv")
+    assert rows_before_term <= len(got) < long  # every finished row kept
+    assert not (out / montecarlo._StudyLock.NAME).exists()
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_sighup_stops_a_study_in_the_main_thread(reference, tmp_path):
+    """SIGHUP (a closed terminal) stops ``run_many`` as Ctrl-C does: StudyInterrupted, the
+    workers ended, the finished rows kept; the study then resumes to the reference result."""
+    out = tmp_path / "hup"
+    before = pool_workers(os.getpid())
+    timer = threading.Thread(
+        target=lambda: (
+            wait_for(lambda: data_lines(out / "results.csv") >= 1, 90, "a first result"),
+            os.kill(os.getpid(), signal.SIGHUP),
+        ),
+        daemon=True,
+    )
+    timer.start()
+    with pytest.raises(montecarlo.StudyInterrupted) as info:
+        run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
+    assert info.value.signum == signal.SIGHUP
+    assert signal.getsignal(signal.SIGHUP) == signal.SIG_DFL  # the handler was put back
+    wait_for(lambda: not (pool_workers(os.getpid()) - before), 5, "the pool workers to end")
+    assert 1 <= len(read_results(out / "results.csv")) < RUNS
+    run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
+    assert_same_study(reference, out)
+
+
+# ---------------------------------------------------------------------------------------
+# result files written completely or not at all
+
+
+def test_write_under_a_file_size_limit_fails_and_leaves_nothing(tmp_path):
+    """A file-size limit (RLIMIT_FSIZE) cuts the write short: an error naming the file, no
+    truncated .npy, no temporary file (numpy's own np.save would leave a file it cannot read)."""
+    code = textwrap.dedent(f"""
+        import resource, numpy as np
+        from mpcgraph_lib.files import write_npy_atomic
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+        try:
+            write_npy_atomic({str(tmp_path / "big.npy")!r}, np.zeros((1000, 2), np.float32))
+        except OSError as exc:
+            print("OSError", exc.errno, exc.strerror)
+        else:
+            print("written")
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("OSError 27 cannot write"), done.stdout  # EFBIG
+    assert "big.npy" in done.stdout
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failed_trajectory_write_stops_the_study_without_counting_the_run(reference, tmp_path, monkeypatch, capsys):
+    """The third trajectory cannot be written (a full disk): the command stops with one line and
+    exit code 1; the two finished runs are on disk with readable paths, the third is not counted,
+    and the same command later completes the study exactly as an undisturbed one."""
+    from cli_checks import run as cli
+
+    monkeypatch.setitem(scenarios.SCENARIOS, FAST_NAME, FAST)
+    out = tmp_path / "full"
+    real = montecarlo.write_npy_atomic
+    calls = []
+
+    def fill_up(path, array):
+        calls.append(path)
+        if len(calls) == 3:
+            raise OSError(28, f"cannot write {str(path)!r}: No space left on device")
+        return real(path, array)
+
+    monkeypatch.setattr(montecarlo, "write_npy_atomic", fill_up)
+    argv = ["montecarlo", "--scenario", FAST_NAME, "--runs", str(RUNS), "--workers", "1", "--out", str(out), "--quiet"]
+    assert cli(argv) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err and "Traceback" not in err, err
+    got = read_results(out / "results.csv")
+    assert [r["seed"] for r in got] == [int(Path(p).stem.split("_")[1]) for p in calls[:2]]
+    for r in got:
+        np.load(out / "trajectories" / f"seed_{r['seed']:06d}.npy")
+    assert not (out / "summary.json").exists()
+    monkeypatch.setattr(montecarlo, "write_npy_atomic", real)
+    assert cli(argv) == 0
+    assert_same_study(reference, out)
+
+
+# ---------------------------------------------------------------------------------------
+# resuming from a damaged results.csv
+
+
+def test_resume_keeps_every_valid_row_and_the_first_of_a_seed(reference, tmp_path):
+    """A stray quote costs only its own line (csv would swallow every later row), and a later
+    parsable row for a seed already present does not replace the genuine one."""
+    lines = (reference / "results.csv").read_text().splitlines(keepends=True)
+    head, rows = lines[0], lines[1:]
+    forged = rows[0].replace(",goal,", ",collision,").replace(",timeout,", ",collision,")
+    assert forged != rows[0]
+    damaged = [head, *rows[:3], '3,"1,goal,6.0\n', *rows[3:], forged]
+    (tmp_path / "results.csv").write_text("".join(damaged))
+    got = read_results(tmp_path / "results.csv")
+    assert got == read_results(reference / "results.csv")  # all 16 genuine rows, seed 0 the first one

@@ -483,3 +483,35 @@ def test_cli_montecarlo_bad_arguments_exit_2(capsys, tmp_path, extra, needle):
     assert needle in lines[0]
     assert "Traceback" not in captured.err
     assert not out.exists()
+
+
+# ---------------------------------------------------------------------------------------
+# a study on the user's own map, vessel, start and goal
+
+
+def test_montecarlo_on_a_custom_map_start_and_goal_is_the_same_with_1_and_2_workers(tmp_path, capsys):
+    """``montecarlo --map FILE --vessel NAME --start X,Y --goal X,Y``: a 16 m x 8 m arena with one
+    obstacle, two noisy runs; one and two workers give the same rows and paths, and the
+    summary names the map file, vessel, start and goal."""
+    from mapdocs import collection, feature, ring, write_json
+
+    doc = collection(
+        feature("workspace", [ring(0, 0, 16, 8)]),
+        feature("obstacle", [ring(7, 2.5, 9, 5.5)]),
+        name="small-arena",
+        graph_defaults={"delta": 0.5, "max_side": 4.0},
+    )
+    arena = write_json(tmp_path / "arena.geojson", doc)
+    common = ["--map", str(arena), "--vessel", "fully-actuated", "--start", "2,4", "--goal", "14,4", "--runs", "2"]
+    for w in (1, 2):
+        argv = ["montecarlo", *common, "--workers", str(w), "--out", str(tmp_path / f"w{w}"), "--quiet"]
+        assert main(argv) == 0, capsys.readouterr().err
+    assert_same_study(tmp_path / "w1", tmp_path / "w2")
+    s = json.loads((tmp_path / "w2" / "summary.json").read_text())
+    assert (s["map"], s["vessel"], s["start"], s["goal"]) == (
+        str(arena),
+        "fully-actuated",
+        [2.0, 4.0, 0.0],
+        [14.0, 4.0],
+    )
+    assert s["runs"] == 2 and s["workers"] == 2
