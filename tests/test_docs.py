@@ -29,6 +29,7 @@ PUBLIC_MODULES = [
     "simulate",
     "scenarios",
     "outputs",
+    "files",
     "reproduce",
     "errors",
     "trajectory",
