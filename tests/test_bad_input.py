@@ -366,4 +366,5 @@ def test_library_never_unpickles_or_executes_input():
                     assert not (kw.arg == "allow_pickle" and getattr(kw.value, "value", False)), (src.name, node.lineno)
     for mod in ("maps", "vessels"):
         text = (Path(mpcgraph_lib.__file__).parent / f"{mod}.py").read_text(encoding="utf-8")
-        assert ("json.loads(path.read_bytes())" if mod == "maps" else "tomllib.loads(path.read_text(") in text
+        # the file's bytes (read with a size bound) are parsed as JSON or TOML and nothing else
+        assert ("json.loads(data)" if mod == "maps" else "tomllib.loads(data.decode(") in text

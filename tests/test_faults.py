@@ -353,14 +353,14 @@ def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode
     monkeypatch.setattr(montecarlo, "_MISSIONS", {})
     real_one = montecarlo.run_one_seed
 
-    def one(sc, seed, snr, snr_db=False):
+    def one(sc, seed, snr, snr_db=False, method="mpc-graph"):
         if repr(sc) not in montecarlo._MISSIONS:
             montecarlo._MISSIONS[repr(sc)] = simulate.prepare(sc)
         m = montecarlo._MISSIONS[repr(sc)]
         if seed == bad:
             m.mpc.solve = lambda *a, **k: bad_solve(m.mpc, mode)
         try:
-            return real_one(sc, seed, snr, snr_db)
+            return real_one(sc, seed, snr, snr_db, method)
         finally:
             m.mpc.__dict__.pop("solve", None)
 
