@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 UV_VERSION := 0.13.8
 STAMP := $(VENV)/.installed
 
-.PHONY: all reproduce fast test test-fast bench lock lint format clean
+.PHONY: all reproduce studies fast test test-fast bench lock lint format clean
 
 all: reproduce
 
@@ -21,6 +21,10 @@ venv: $(STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/mpcgraph reproduce
+
+# the studies beyond the paper (robustness curves over the SNR, the trajectory baseline): hours on 2 cores
+studies: $(STAMP)
+	$(BIN)/mpcgraph reproduce --studies
 
 fast: $(STAMP)
 	$(BIN)/mpcgraph reproduce --fast

@@ -366,7 +366,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     if not notebook_paths():
         raise ConfigError("no notebooks found (run from a clone of the repository)")
-    times = run_notebooks(fast=args.fast)
+    times = run_notebooks(fast=args.fast, studies=args.fast or args.studies)
     print(f"ran {len(times)} notebooks in {sum(t for _, t in times):.0f} s")
     return 0
 
@@ -497,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("reproduce", help="run the numbered notebooks: every figure and number of the paper")
     sp.add_argument("--fast", action="store_true", help="short mode (fewer seeds and runs)")
+    sp.add_argument(
+        "--studies", action="store_true", help="also the extended studies (robustness curves, trajectory baseline)"
+    )
     sp.set_defaults(func=_cmd_reproduce)
     return p
 

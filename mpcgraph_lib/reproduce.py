@@ -21,7 +21,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["NotebookSettings", "notebook_settings", "repository_root", "run_notebooks", "notebook_paths"]
+__all__ = [
+    "NotebookSettings",
+    "STUDY_NOTEBOOKS",
+    "notebook_settings",
+    "repository_root",
+    "run_notebooks",
+    "notebook_paths",
+]
+
+#: Notebooks that go beyond the paper with thousands of extra missions in full mode (robustness
+#: curves over the SNR, the trajectory baseline): ``mpcgraph reproduce`` runs them only with
+#: ``--studies``; in the short mode (tests) every notebook runs.
+STUDY_NOTEBOOKS = ("08_robustness_curves", "10_trajectory_baseline")
 
 
 @dataclass(frozen=True)
@@ -62,9 +74,16 @@ def notebook_settings() -> NotebookSettings:
     return NotebookSettings(fast=fast, figures=figures, recordings=recordings)
 
 
-def notebook_paths() -> list[Path]:
-    """The numbered notebooks ``notebooks/NN_*.ipynb`` in order."""
-    return sorted((repository_root() / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+def notebook_paths(studies: bool = True) -> list[Path]:
+    """The numbered notebooks ``notebooks/NN_*.ipynb`` in order.
+
+    Parameters
+    ----------
+    studies : bool, optional
+        Include the extended studies of :data:`STUDY_NOTEBOOKS` (default true).
+    """
+    paths = sorted((repository_root() / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    return [p for p in paths if studies or p.stem not in STUDY_NOTEBOOKS]
 
 
 def _streaming_client(nb: Any, path: Path, timeout: int, stream: Any) -> Any:
@@ -98,7 +117,9 @@ def _streaming_client(nb: Any, path: Path, timeout: int, stream: Any) -> Any:
     )
 
 
-def run_notebooks(fast: bool = False, timeout: int = 6 * 3600, stream: Any = None) -> list[tuple[str, float]]:
+def run_notebooks(
+    fast: bool = False, timeout: int = 6 * 3600, stream: Any = None, studies: bool | None = None
+) -> list[tuple[str, float]]:
     """Execute the numbered notebooks in order, in place (outputs kept), and return their wall times.
 
     While a notebook runs, the terminal shows which code cell runs and everything the kernel
@@ -112,6 +133,9 @@ def run_notebooks(fast: bool = False, timeout: int = 6 * 3600, stream: Any = Non
         Per-cell timeout in s (a 1000-run study is one cell: on 2 cores the differential one takes about an hour).
     stream : file-like, optional
         Where the progress goes (default ``sys.stderr``).
+    studies : bool, optional
+        Also run the extended studies of :data:`STUDY_NOTEBOOKS` (default: only in the short
+        mode, where they take seconds; in full mode they take hours on 2 cores).
 
     Returns
     -------
@@ -125,7 +149,7 @@ def run_notebooks(fast: bool = False, timeout: int = 6 * 3600, stream: Any = Non
     os.environ["MPCGRAPH_FAST"] = "1" if fast else "0"
     os.environ.setdefault("MPLBACKEND", "Agg")
     times = []
-    for path in notebook_paths():
+    for path in notebook_paths(studies=fast if studies is None else studies):
         t0 = time.perf_counter()
         nb = nbformat.read(path, as_version=4)
         _streaming_client(nb, path, timeout, stream or sys.stderr).execute()

@@ -33,6 +33,7 @@ EXPECTED = {
     "07_differential_monte_carlo": ["fig10a_mc_trajectories.png", "fig10b_noisy_vs_nominal.png", "fig10c_forces.png"],
     "08_robustness_curves": ["robustness_snr.png", "robustness_snr.md"],
     "09_your_own_harbour": ["harbour_components.png", "harbour_route.png", "harbour_nominal.png", "harbour_study.png"],
+    "10_trajectory_baseline": ["baseline_success_vs_snr.png", "baseline_comparison.md"],
     "11_results": ["results.md"],
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -51,6 +52,16 @@ def test_expected_names_match_the_notebooks():
     expected = {name for names in EXPECTED.values() for name in names}
     assert written == expected, {"not expected": sorted(written - expected), "not written": sorted(expected - written)}
     assert {p.stem for p in reproduce.notebook_paths()} >= set(EXPECTED)
+
+
+def test_reproduce_leaves_the_extended_studies_to_studies():
+    """`mpcgraph reproduce` (full mode) runs the paper's notebooks; the studies beyond the paper,
+    which take hours on 2 cores, only with --studies; both lists keep the numbered order."""
+    every = reproduce.notebook_paths()
+    paper = reproduce.notebook_paths(studies=False)
+    assert set(reproduce.STUDY_NOTEBOOKS) <= {p.stem for p in every}
+    assert [p for p in every if p.stem not in reproduce.STUDY_NOTEBOOKS] == paper
+    assert paper == sorted(paper) and paper[-1].stem.endswith("results")
 
 
 @pytest.mark.slow
@@ -97,7 +108,7 @@ def test_reproduce_streams_cells_and_kernel_output(tmp_path, monkeypatch):
     ]
     path = tmp_path / "01_tiny.ipynb"
     nbformat.write(nb, path)
-    monkeypatch.setattr(reproduce, "notebook_paths", lambda: [path])
+    monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: [path])
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
     monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
     out = io.StringIO()
