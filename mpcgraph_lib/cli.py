@@ -408,14 +408,8 @@ def _control_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``mpcgraph`` command."""
-    p = _Parser(prog="mpcgraph", description="MPC-Graph: NMPC over a sparse neighborhood graph for USVs")
-    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
-
-    sp = sub.add_parser("maps", help="list the built-in maps")
-    sp.set_defaults(func=_cmd_maps)
-
+def _map_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``mpcgraph map`` sub-commands (``map import``)."""
     sp = sub.add_parser("map", help="make maps")
     msub = sp.add_subparsers(dest="mcmd", required=True, parser_class=_Parser, metavar="import")
     mi = msub.add_parser("import", help="build a map of a coastline from the GSHHG shoreline (extra 'maps')")
@@ -435,6 +429,17 @@ def build_parser() -> argparse.ArgumentParser:
     mi.add_argument("--max-side", type=_pos_float, default=None, help="graph_defaults: largest node side in model m")
     mi.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     mi.set_defaults(func=_cmd_map_import)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``mpcgraph`` command."""
+    p = _Parser(prog="mpcgraph", description="MPC-Graph: NMPC over a sparse neighborhood graph for USVs")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+
+    sp = sub.add_parser("maps", help="list the built-in maps")
+    sp.set_defaults(func=_cmd_maps)
+
+    _map_parser(sub)
 
     sp = sub.add_parser("vessel", help="vessel models")
     vsub = sp.add_subparsers(dest="vcmd", required=True, parser_class=_Parser, metavar="show")
