@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import dijkstra, shortest_path
 
 from .errors import PlanningError
 from .graph import NeighborhoodGraph, edge_cost, overlap_pairs, rects_containing
 from .maps import Map
 
-__all__ = ["Policy", "plan", "GOAL_AREA_RATIO"]
+__all__ = ["Policy", "plan", "min_hop_nodes", "GOAL_AREA_RATIO"]
 
 #: Two reference points closer than this (m) coincide: their transition has no direction.
 _SAME_POINT = 1e-9
@@ -318,3 +318,31 @@ def _targets(
             own = direction(centre[k], ref[k])
             heading[k] = own if own is not None else heading[gid]
     return ref, heading
+
+
+def min_hop_nodes(graph: NeighborhoodGraph, policy: Policy) -> int:
+    """Fewest nodes of any chain of overlapping nodes from the route's start node to the goal square.
+
+    A lower bound on the length of any route on this graph: Dijkstra with eq. (14) costs picks
+    the cheapest chain, which cannot have fewer nodes.
+
+    Parameters
+    ----------
+    graph : NeighborhoodGraph
+        The graph the policy was planned on.
+    policy : Policy
+        From :func:`plan` on ``graph``.
+
+    Returns
+    -------
+    int
+        Node count, the start node and the goal square included.
+    """
+    g_pairs = overlap_pairs(policy.rects)
+    g_pairs = g_pairs[g_pairs[:, 1] == policy.goal_id]  # edges to the goal square
+    u = np.concatenate([graph.edges[:, 0], g_pairs[:, 0]]).astype(np.int64)
+    v = np.concatenate([graph.edges[:, 1], g_pairs[:, 1]]).astype(np.int64)
+    n = len(policy.rects)
+    adj = csr_matrix((np.ones(len(u)), (u, v)), shape=(n, n))
+    hops = shortest_path(adj, directed=False, unweighted=True, indices=policy.route[0])[policy.goal_id]
+    return int(hops) + 1  # finite: plan() only returns a route that reaches the goal

@@ -118,6 +118,15 @@ def test_route_follows_the_policy_from_the_best_start_node(name, seed, start, go
 
 
 @pytest.mark.parametrize("name,seed,start,goal", CASES)
+def test_min_hop_nodes_is_the_fewest_node_chain_and_bounds_the_route(name, seed, start, goal, planned):
+    m, g, p = planned(name, seed, start, goal)
+    G = graph_with_goal(g, p.rects[-1])
+    hops = policy.min_hop_nodes(g, p)
+    assert hops == nx.shortest_path_length(G, p.route[0], p.goal_id) + 1
+    assert 2 <= hops <= len(p.route)  # Dijkstra's cheapest route cannot have fewer nodes
+
+
+@pytest.mark.parametrize("name,seed,start,goal", CASES)
 def test_refs_are_overlap_centres_inside_both_rectangles(name, seed, start, goal, planned):
     m, g, p = planned(name, seed, start, goal)
     for k in range(g.n_nodes):
