@@ -515,8 +515,9 @@ _METHOD_HELP = (
     "path through the route's rectangles, tracked by an NMPC with the same settings); written into summary.json"
 )
 _SOLVER_HELP = (
-    "NMPC solver: rti (default: one Gauss-Newton SQP step per sample, QP by HPIPM) or ipopt "
-    "(the full NLP to convergence, about 5-8 times slower); written into summary.json"
+    "NMPC solver: rti (default: one Gauss-Newton SQP step per sample, QP by HPIPM), rti-riccati "
+    "(the same step compiled to C with its own Riccati interior-point QP solver; needs a C compiler) "
+    "or ipopt (the full NLP to convergence, about 5-8 times slower); written into summary.json"
 )
 
 

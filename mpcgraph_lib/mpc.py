@@ -15,22 +15,18 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import hashlib
-import os
-import shutil
-import subprocess
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .codegen import compile_cached
 from .ocp import SOLVERS, MPCConfig, NodeOCP, transcribe
-from .resources import cache_dir
 from .terminal import TerminalIngredients
 from .vessels import Vessel
 
-__all__ = ["MPCConfig", "MPCResult", "WarmStart", "NodeMPC", "SOLVERS", "compile_cached"]
+__all__ = ["MPCConfig", "MPCResult", "WarmStart", "NodeMPC", "SOLVERS"]
 
 
 @dataclass(frozen=True)
@@ -115,56 +111,6 @@ class _Solution:
     rescued: bool = False
 
 
-def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
-    """Compile a CasADi function to a shared library once, keyed by its code, and load it.
-
-    The C code of ``f`` is generated, hashed together with the compiler flags and the CasADi
-    version, and compiled with ``gcc`` into ``<cache>/<name>_<hash>.so`` (written to a temporary
-    name and renamed, so concurrent Monte Carlo workers can race safely).  Later processes load
-    the library without compiling.
-
-    Parameters
-    ----------
-    f : casadi.Function
-        The function (SX, no external calls).
-    flags : tuple of str, optional
-        Compiler flags.
-
-    Returns
-    -------
-    casadi.Function
-        The compiled function, or ``f`` itself when no C compiler is available.
-    """
-    import casadi as ca
-
-    cg = ca.CodeGenerator(f.name(), {"with_header": False})
-    cg.add(f)
-    src = cg.dump()
-    key = hashlib.sha1((src + " ".join(flags) + ca.__version__).encode()).hexdigest()[:16]
-    cache = cache_dir()
-    so = cache / f"{f.name()}_{key}.so"
-    if not so.exists():
-        cc = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
-        if cc is None:
-            return f
-        cache.mkdir(parents=True, exist_ok=True)
-        tag = f"{os.getpid()}_{time.monotonic_ns()}"
-        c_file = cache / f".{f.name()}_{key}_{tag}.c"
-        tmp_so = cache / f".{f.name()}_{key}_{tag}.so"
-        c_file.write_text(src)
-        try:
-            subprocess.run(
-                [cc, "-fPIC", "-shared", *flags, str(c_file), "-o", str(tmp_so), "-lm"], check=True, capture_output=True
-            )
-            os.replace(tmp_so, so)
-        except (OSError, subprocess.CalledProcessError):
-            return f
-        finally:
-            c_file.unlink(missing_ok=True)
-            tmp_so.unlink(missing_ok=True)
-    return ca.external(f.name(), str(so))
-
-
 #: HPIPM settings: its default tolerances (1e-8) are never met on this QP, so it would always
 #: run to its iteration limit; 1e-6 residuals give about 11 interior-point iterations.
 _HPIPM = {"mode": "speed", "iter_max": 60, "res_g_max": 1e-6, "res_b_max": 1e-6, "res_d_max": 1e-6, "res_m_max": 1e-6}
@@ -219,8 +165,9 @@ class NodeMPC:
         self.ocp = self._transcribe(vessel, cfg, terminal)
         self.P, self.alpha = self.ocp.P, self.ocp.alpha
         self.solver_name = cfg.solver
-        self._paths = {"rti": self._solve_rti, "ipopt": self._solve_ipopt}
-        if cfg.solver == "rti":
+        self._paths = {"rti": self._solve_rti, "rti-riccati": self._solve_rti, "ipopt": self._solve_ipopt}
+        self._riccati: Any = None
+        if cfg.solver in ("rti", "rti-riccati"):
             self._build_rti()
 
     #: suffix of the compiled functions' names (a subclass with another problem sets its own)
@@ -253,6 +200,12 @@ class NodeMPC:
             {"error_on_fail": False, "print_time": False, "hpipm": dict(_HPIPM, mode="robust", iter_max=300)},
         )
         self._rti = self._fused_step()
+        if self.config.solver == "rti-riccati":
+            from .riccati import RiccatiStep
+
+            ocp = self.ocp
+            bounds = (ocp.lbw, ocp.ubw, ocp.lbg, ocp.ubg)
+            self._riccati = RiccatiStep(ocp.nlp, ocp.w_lab, ocp.g_lab, bounds, f"{name}_riccati")
 
     def _fused_step(self) -> Any:
         """One SQP iteration (linearisation, QP, update) as a single CasADi call.
@@ -330,22 +283,40 @@ class NodeMPC:
         self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None, switched: bool = False
     ) -> _Solution:
         """Real-time iteration: ``rti_iterations`` SQP steps (``rti_switch_iterations`` after a
-        node switch), each by the fused step, retried by robust HPIPM when its QP is not solved
-        to tolerance; if that fails too, the rescue by IPOPT."""
+        node switch), each by the fused step (:meth:`_fused_iteration`, or for ``rti-riccati``
+        :meth:`_riccati_iteration`), retried by robust HPIPM when its QP is not solved to
+        tolerance; if that fails too, the rescue by IPOPT."""
         n_it = self.config.rti_switch_iterations if switched else self.config.rti_iterations
         wv, lam = w0, (lam_g if lam_g is not None else np.zeros(self.ocp.n_g))
+        iteration = self._fused_iteration if self._riccati is None else self._riccati_iteration
         robust = 0
         for _ in range(n_it):
-            w_new, lam_new, r_p, r_d = self._rti(wv, p, lam)
-            if float(r_p) <= _QP_PRIMAL_TOL and float(r_d) <= _QP_DUAL_TOL:
-                wv, lam = np.array(w_new).ravel(), np.array(lam_new).ravel()
-                continue
-            robust += 1
-            step = self._robust_iteration(wv, p, lam)
-            if isinstance(step, str):
-                return self._rescue(w0, p, robust)
+            step = iteration(wv, p, lam)
+            if step is None:
+                robust += 1
+                step = self._robust_iteration(wv, p, lam)
+                if isinstance(step, str):
+                    return self._rescue(w0, p, robust)
             wv, lam = step
-        return _Solution(wv, None, lam, True, "hpipm ok", n_it, robust_qp_calls=robust)
+        ok = "hpipm ok" if self._riccati is None else "riccati ok"
+        return _Solution(wv, None, lam, True, ok, n_it, robust_qp_calls=robust)
+
+    def _fused_iteration(self, wv: np.ndarray, p: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """One SQP step by the fused CasADi call: the new ``(w, lam)``, or ``None`` when its QP
+        missed the residual tolerances."""
+        w_new, lam_new, r_p, r_d = self._rti(wv, p, lam)
+        if float(r_p) <= _QP_PRIMAL_TOL and float(r_d) <= _QP_DUAL_TOL:
+            return np.array(w_new).ravel(), np.array(lam_new).ravel()
+        return None
+
+    def _riccati_iteration(
+        self, wv: np.ndarray, p: np.ndarray, lam: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """One SQP step in C (:class:`~mpcgraph_lib.riccati.RiccatiStep`), accepted on its
+        interior-point status: the new ``(w, lam)`` (its multipliers are not returned, ``lam``
+        stays), or ``None``."""
+        w_new, status, _ = self._riccati(wv, p)
+        return (w_new, lam) if status == 0 and np.all(np.isfinite(w_new)) else None
 
     def _robust_iteration(self, wv: np.ndarray, p: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | str:
         """The SQP step's QP again, by robust HPIPM with its status: the new ``(w, lam)``, or the failed status."""

@@ -40,7 +40,7 @@ __all__ = ["MPCConfig", "NodeOCP", "SOLVERS", "transcribe", "transcribe_tracking
 
 #: Solver configurations understood by :class:`~mpcgraph_lib.mpc.NodeMPC` (a new solver path
 #: adds its name here and its ``_solve_<name>`` method there).
-SOLVERS = ("rti", "ipopt")
+SOLVERS = ("rti", "rti-riccati", "ipopt")
 
 
 @dataclass(frozen=True)
@@ -82,8 +82,10 @@ class MPCConfig:
     solver : str
         One of :data:`SOLVERS`: ``"rti"`` (real-time iteration: one Gauss–Newton SQP step per
         sample, QP by HPIPM, linearisation compiled to C; a sample whose QP fails is rescued by
-        solving the full NLP with IPOPT) or ``"ipopt"`` (the full NLP solved to convergence,
-        warm-started).
+        solving the full NLP with IPOPT), ``"rti-riccati"`` (the same real-time iteration and QP,
+        the whole step -- linearisation and a Riccati-based interior-point QP solver -- compiled
+        to C as one function, :mod:`~mpcgraph_lib.riccati`; a QP it does not solve goes to robust
+        HPIPM) or ``"ipopt"`` (the full NLP solved to convergence, warm-started).
     """
 
     horizon: int = 20
@@ -178,6 +180,8 @@ class NodeOCP:
         Where the thrusts of each stage are in ``w``.
     s_idx : int ndarray
         Where the slacks are in ``w``.
+    w_lab, g_lab : list of (int, int)
+        ``(stage, slot)`` of every entry of ``w`` and ``g`` (the stage structure a QP solver uses).
     w_shift, g_shift : int ndarray
         Index maps moving stage ``k+1`` of ``w`` (of ``g``) to stage ``k`` (warm-start shift).
     step : casadi.Function
@@ -198,6 +202,8 @@ class NodeOCP:
     x_idx: np.ndarray
     F_idx: np.ndarray
     s_idx: np.ndarray
+    w_lab: list[tuple[int, int]]
+    g_lab: list[tuple[int, int]]
     w_shift: np.ndarray
     g_shift: np.ndarray
     step: Any
@@ -421,6 +427,8 @@ def _ocp(blocks: _Blocks, nlp: dict[str, Any], step: Any, N: int, nF: int, P: An
         x_idx=np.array([[i for i, (k, j) in enumerate(lab) if k == kk and j < nx] for kk in range(N + 1)]),
         F_idx=np.array([[i for i, (k, j) in enumerate(lab) if k == kk and nx <= j < nx + nF] for kk in range(N)]),
         s_idx=np.array([i for i, (k, j) in enumerate(lab) if k < N and j >= nx + nF]),
+        w_lab=list(lab),
+        g_lab=list(blocks.g_lab),
         w_shift=_shift_map(lab),
         g_shift=_shift_map(blocks.g_lab),
         step=step,

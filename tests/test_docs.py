@@ -25,6 +25,8 @@ PUBLIC_MODULES = [
     "terminal",
     "ocp",
     "mpc",
+    "codegen",
+    "riccati",
     "study",
     "simulate",
     "scenarios",

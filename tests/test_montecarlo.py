@@ -30,6 +30,7 @@ from mpcgraph_lib import montecarlo, scenarios
 from mpcgraph_lib.cli import main
 from mpcgraph_lib.errors import ConfigError
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many, summarize, wilson_interval
+from mpcgraph_lib.mpc import SOLVERS
 
 _BASE = scenarios.get_scenario("fully-actuated")
 #: The brief's short scenario: the real one, 2 s long.
@@ -106,6 +107,17 @@ def test_two_local_workers_give_the_same_study(short_study, tmp_path):
     s = run_many(StudyConfig(SHORT, snr=1.0), RUNS, out, workers=2, progress=False)
     assert s["workers"] == 2
     assert_same_study(short_study[0], out)
+
+
+@pytest.mark.parametrize("solver", [s for s in SOLVERS if s != SHORT.mpc.solver])
+def test_every_other_solver_path_gives_the_same_study_with_1_and_2_workers(solver, tmp_path):
+    """The other NMPC solver paths (the default is the test above) give the same rows and
+    bit-identical paths with one and two local workers; the summary names the path."""
+    sc = dataclasses.replace(FAST, mpc=dataclasses.replace(FAST.mpc, solver=solver))
+    one = run_many(StudyConfig(sc, snr=1.0), 3, tmp_path / "1w", workers=1, progress=False)
+    two = run_many(StudyConfig(sc, snr=1.0), 3, tmp_path / "2w", workers=2, progress=False)
+    assert one["mpc"]["solver"] == two["mpc"]["solver"] == solver
+    assert_same_study(tmp_path / "1w", tmp_path / "2w")
 
 
 def own_listening_sockets() -> list[str]:
