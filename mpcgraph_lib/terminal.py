@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -50,6 +51,9 @@ __all__ = [
     "is_stabilizable",
     "is_controllable",
     "ca_condition",
+    "condition_along_rays",
+    "ellipsoid_points",
+    "on_level",
 ]
 
 
@@ -228,13 +232,59 @@ def _alpha_1(P: np.ndarray, K: np.ndarray, vessel: Vessel) -> float:
     return float(min(lim**2 / (c @ Pinv @ c) for c, lim in rows))
 
 
-def _ellipsoid_samples(P: np.ndarray, n_dir: int, n_shells: int, seed: int) -> np.ndarray:
-    """Points ``z / sqrt(z^T P z)`` on the unit P-ellipsoid times shell radii in (0, 1]."""
+def on_level(P: np.ndarray, x: np.ndarray, level: float = 1.0) -> np.ndarray:
+    """Points moved along their rays from the origin onto the ellipsoid ``x^T P x = level``.
+
+    Parameters
+    ----------
+    P : (n, n) ndarray
+        Symmetric positive definite matrix (the terminal weight).
+    x : (k, n) ndarray
+        Non-zero points (error states ``[x_e, y_e, psi_e, u, v, r]`` for the terminal weight).
+    level : float, optional
+        Level of the ellipsoid (``alpha`` for the boundary of ``Omega_alpha``).
+
+    Returns
+    -------
+    (k, n) ndarray
+        ``sqrt(level) x / sqrt(x^T P x)`` row by row, in the units of ``x``.
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    return np.sqrt(level) * (x / np.sqrt(np.einsum("ij,jk,ik->i", x, P, x))[:, None])
+
+
+def ellipsoid_points(P: np.ndarray, n: int, seed: int, level: float = 1.0, inside: bool = False) -> np.ndarray:
+    """Random points on the ellipsoid ``x^T P x = level``, or inside it.
+
+    Each point is a standard normal draw moved along its ray onto the ellipsoid
+    (:func:`on_level`); the directions are those of the normal draws, not uniform over the
+    surface.  This is the sample behind :func:`terminal_ingredients` (``seed`` there) and the
+    rays of :func:`mpcgraph_lib.plotting.fig_terminal_region`.
+
+    Parameters
+    ----------
+    P : (d, d) ndarray
+        Symmetric positive definite matrix (the terminal weight).
+    n : int
+        Number of points.
+    seed : int
+        Seed of the draws: the same seed gives the same points.
+    level : float, optional
+        Level of the ellipsoid (``alpha`` for ``Omega_alpha``).
+    inside : bool, optional
+        Scale each point by ``w^(1/d)``, ``w`` uniform in ``[0, 1)`` (drawn after the
+        directions): points filling the ellipsoid, with the radial law of a uniform ball.
+
+    Returns
+    -------
+    (n, d) ndarray
+        The points, in the units of the state (error states for the terminal weight).
+    """
     rng = np.random.default_rng(seed)
-    z = rng.standard_normal((n_dir, P.shape[0]))
-    z /= np.sqrt(np.einsum("ij,jk,ik->i", z, P, z))[:, None]  # on x^T P x = 1
-    radii = np.linspace(1.0 / n_shells, 1.0, n_shells)
-    return (radii[:, None, None] * z[None, :, :]).reshape(-1, P.shape[0])
+    x = on_level(P, rng.standard_normal((n, P.shape[0])), level)
+    if inside:
+        x *= rng.random((n, 1)) ** (1.0 / P.shape[0])
+    return x
 
 
 def ca_condition(
@@ -266,6 +316,33 @@ def ca_condition(
     F = x @ K.T
     phi = state_derivative(vessel, x, F) - x @ A_K.T
     return np.einsum("ij,jk,ik->i", x, P, phi) - kappa * np.einsum("ij,jk,ik->i", x, P, x)
+
+
+def condition_along_rays(vessel: Vessel, ti: TerminalIngredients, directions: np.ndarray, levels: Any) -> np.ndarray:
+    """The Chen–Allgöwer condition (12) along rays, normalised by the level.
+
+    Parameters
+    ----------
+    vessel : Vessel
+        The vessel model (its nonlinear dynamics).
+    ti : TerminalIngredients
+        ``A``, ``B``, ``K``, ``P``, ``kappa``.
+    directions : (k, 6) ndarray
+        Ray directions with ``d^T P d = 1`` (:func:`ellipsoid_points`, :func:`on_level`), error
+        states ``[x_e, y_e, psi_e, u, v, r]``.
+    levels : (L,) array_like
+        Levels ``c = x^T P x`` (positive).
+
+    Returns
+    -------
+    (L, k) ndarray
+        ``g(sqrt(c) d) / c`` in 1/s, with ``g`` the value of :func:`ca_condition`; the condition
+        holds where it is ``<= 0`` and tends to ``-kappa`` as ``c -> 0``.
+    """
+    A_K = ti.A + ti.B @ ti.K
+    return np.array(
+        [ca_condition(vessel, ti.K, A_K, ti.P, float(ti.kappa), math.sqrt(c) * directions) / c for c in levels]
+    )
 
 
 def _worst_on_shell(gap: Any, P: np.ndarray, level: float, starts: np.ndarray) -> np.ndarray:
@@ -449,7 +526,8 @@ def _compute(
     P = np.asarray(control.lyap((A_K + kappa * np.eye(6)).T, Qs))
     P = 0.5 * (P + P.T)
     a1 = _alpha_1(P, K, vessel)
-    unit = _ellipsoid_samples(P, n_directions, n_shells, seed)  # x^T P x in (0, 1]
+    radii = np.linspace(1.0 / n_shells, 1.0, n_shells)  # the same directions on shells x^T P x in (0, 1]
+    unit = (radii[:, None, None] * ellipsoid_points(P, n_directions, seed)[None, :, :]).reshape(-1, P.shape[0])
 
     def gap(x: np.ndarray) -> np.ndarray:
         return ca_condition(vessel, K, A_K, P, kappa, x)

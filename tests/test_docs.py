@@ -41,6 +41,7 @@ OPTIONAL_MODULES = [
     "plotting",
     "plotting.style",
     "plotting.maps",
+    "plotting.panels",
     "plotting.graphs",
     "plotting.runs",
     "plotting.terminal",

@@ -19,11 +19,7 @@ MAX_MODULE_LINES = 800
 MAX_FUNCTION_LOC = 80
 
 #: Functions still over the limit, with the reason (to be split by their owners).
-LONG_FUNCTIONS: dict[str, str] = {
-    "mpcgraph_lib.plotting.runs.fig_trajectory": "plotting clean-up (shared route context, legend, inset helpers) not done yet",
-    "mpcgraph_lib.plotting.graphs.fig03_edge_cost": "plotting clean-up not done yet",
-    "mpcgraph_lib.plotting.terminal.fig_terminal_region": "its ellipsoid sampling is to move into terminal",
-}
+LONG_FUNCTIONS: dict[str, str] = {}
 
 #: Private names still used across modules, with the reason.
 PRIVATE_USES: dict[tuple[str, str, str], str] = {

@@ -54,6 +54,20 @@ def in_ellipsoid(P: np.ndarray, level: float, n: int, seed: int, boundary: bool)
     return np.sqrt(level) * z @ L.T
 
 
+def test_ellipsoid_points_lie_on_or_fill_the_level(ti):
+    d = ti.P.shape[0]
+    edge = terminal.ellipsoid_points(ti.P, 4000, FRESH_SEED, level=ti.alpha)
+    np.testing.assert_allclose(np.einsum("ij,jk,ik->i", edge, ti.P, edge), ti.alpha, rtol=1e-12)
+    inside = terminal.ellipsoid_points(ti.P, 4000, FRESH_SEED, level=ti.alpha, inside=True)
+    q = np.einsum("ij,jk,ik->i", inside, ti.P, inside) / ti.alpha
+    assert np.all(q <= 1.0 + 1e-12)
+    # the radial law of a uniform ball: P(|x|_P^2 <= c alpha) = c^(d/2); at c = 1/4 that is 2^-d
+    assert abs(np.mean(q <= 0.25) - 0.5**d) < 0.01
+    # the same seed gives the same points, along the same rays as the boundary points
+    np.testing.assert_array_equal(terminal.ellipsoid_points(ti.P, 4000, FRESH_SEED, level=ti.alpha), edge)
+    np.testing.assert_allclose(terminal.on_level(ti.P, inside, ti.alpha), edge, rtol=1e-12)
+
+
 def test_shapes_and_weights(ti, full):
     m = full.n_thrusters
     assert ti.A.shape == (6, 6) and ti.B.shape == (6, m) and ti.K.shape == (m, 6)

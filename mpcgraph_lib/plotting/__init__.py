@@ -10,6 +10,7 @@ One module per family, everything re-exported here (``plotting.fig_route(...)``)
 
 ``style``       colour constants, :func:`savefig`
 ``maps``        :func:`draw_map`, :func:`draw_rects`, Fig. 9(a)
+``panels``      shared parts of the map panels: route context, start and goal, legend, inset
 ``graphs``      node generation, edge cost, graph, route, node counts
 ``runs``        one closed-loop run: trajectory, forces, speeds
 ``terminal``    terminal region and decay (notebook 03)
@@ -40,12 +41,21 @@ The paper's own numbers appear only as the named constants :data:`PAPER_NODE_COU
 number drawn is computed from the inputs.
 """
 
-from . import graphs, maps, montecarlo, runs, style, terminal
+from . import graphs, maps, montecarlo, panels, runs, style, terminal
 from .graphs import *  # noqa: F403
 from .maps import *  # noqa: F403
 from .montecarlo import *  # noqa: F403
+from .panels import *  # noqa: F403
 from .runs import *  # noqa: F403
 from .style import *  # noqa: F403
 from .terminal import *  # noqa: F403
 
-__all__ = [*style.__all__, *maps.__all__, *graphs.__all__, *runs.__all__, *terminal.__all__, *montecarlo.__all__]
+__all__ = [
+    *style.__all__,
+    *maps.__all__,
+    *panels.__all__,
+    *graphs.__all__,
+    *runs.__all__,
+    *terminal.__all__,
+    *montecarlo.__all__,
+]

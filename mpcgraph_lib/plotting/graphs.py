@@ -17,10 +17,15 @@ from matplotlib.ticker import MaxNLocator
 from ..graph import GraphConfig, NeighborhoodGraph, edge_cost
 from ..maps import Map
 from .maps import draw_map, draw_rects, map_figure
+from .panels import draw_route, draw_start_goal, draw_targets, outside_legend, panel_title, route_legend, targets_legend
 from .style import (
     ARROW_RED,
+    CHILD_FACE,
+    DIRECTION2_PURPLE,
     GOAL_FACE,
     NODE_EDGE,
+    NODE_FILL,
+    PARENT_FACE,
     REF_PINK,
     ROUTE_EDGE,
 )
@@ -255,21 +260,21 @@ def fig02_node_generation(
     axs[0].set_title("(a) initial map of the arena")
     # (b) the square seed node
     ax = axs[1]
-    draw_rects(ax, st.square, facecolor="#9ecae1", edgecolor=NODE_EDGE, linewidth=1.4, alpha=0.8, zorder=3)
+    draw_rects(ax, st.square, facecolor=NODE_FILL, edgecolor=NODE_EDGE, linewidth=1.4, alpha=0.8, zorder=3)
     ax.plot(*st.q_rand, marker="x", color=ARROW_RED, ms=8, mew=2, zorder=5, linestyle="none", label=r"$q_{rand}$")
     side = st.square[2] - st.square[0]
     ax.set_title(f"(b) square node around $q_{{rand}}$ (side {side:.2f} m)")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
     # (c) expansion along directions 1 and 2
     ax = axs[2]
-    draw_rects(ax, st.rect, facecolor="#9ecae1", edgecolor=NODE_EDGE, linewidth=1.4, alpha=0.8, zorder=3)
+    draw_rects(ax, st.rect, facecolor=NODE_FILL, edgecolor=NODE_EDGE, linewidth=1.4, alpha=0.8, zorder=3)
     draw_rects(ax, st.square, facecolor="none", edgecolor="k", linewidth=1.0, linestyle="--", zorder=4)
     ax.plot(*st.q_rand, marker="x", color=ARROW_RED, ms=8, mew=2, zorder=5, linestyle="none")
     sq, rc = st.square, st.rect
     scx, scy = (sq[0] + sq[2]) / 2, (sq[1] + sq[3]) / 2
     tol = 1e-9
     for number, axis in (("1", st.first_axis), ("2", 1 - st.first_axis)):
-        color = ARROW_RED if number == "1" else "#6a3d9a"
+        color = ARROW_RED if number == "1" else DIRECTION2_PURPLE
         if axis == 0:  # x: left and right sides, arrows along the square's mid-height
             for s_side, r_side in ((sq[0], rc[0]), (sq[2], rc[2])):
                 if abs(r_side - s_side) > tol:
@@ -306,44 +311,12 @@ def fig02_node_generation(
 # Fig. 3: edge cost
 
 
-def fig03_edge_cost(rect_i: Any, rect_j: Any, gamma: float = 1.0, *, ax: Axes | None = None) -> Figure:
-    """Fig. 3: the terms of the edge cost (14) for a parent node i and a child node i+1.
-
-    Draws both rectangles, their centres, the overlap ``A_i`` (dark grey), its centre
-    ``ref_i`` and the two distance segments, annotated with the cost from
-    :func:`mpcgraph_lib.graph.edge_cost`::
-
-        cost = ||center_i - ref_i|| + ||center_{i+1} - ref_i|| + gamma / A_i
-
-    Parameters
-    ----------
-    rect_i, rect_j : (4,) array_like
-        Parent and child rectangles ``[xmin, ymin, xmax, ymax]`` in m; they must overlap.
-    gamma : float, optional
-        Weight of the reciprocal overlap area, in m^3 (paper: 1).
-    ax : matplotlib.axes.Axes, optional
-        Draw into these axes instead of a new figure.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    ri = np.asarray(rect_i, dtype=float).reshape(4)
-    rj = np.asarray(rect_j, dtype=float).reshape(4)
-    cost, o, ref = edge_cost(ri, rj, gamma)
-    cost = float(cost)
-    if not np.isfinite(cost):
-        raise ValueError("the rectangles do not overlap with positive area")
-    area = float((o[2] - o[0]) * (o[3] - o[1]))
-    ci = np.array([(ri[0] + ri[2]) / 2, (ri[1] + ri[3]) / 2])
-    cj = np.array([(rj[0] + rj[2]) / 2, (rj[1] + rj[3]) / 2])
-    di, dj = float(np.linalg.norm(ci - ref)), float(np.linalg.norm(cj - ref))
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(6.4, 5.4), layout="constrained")
-    else:
-        fig = ax.figure
-    draw_rects(ax, ri, facecolor="#dbe9f6", edgecolor=NODE_EDGE, linewidth=1.6, zorder=2)
-    draw_rects(ax, rj, facecolor="#fde5cf", edgecolor=ROUTE_EDGE, linewidth=1.6, alpha=0.85, zorder=2)
+def _draw_edge_terms(
+    ax: Axes, ri: np.ndarray, rj: np.ndarray, o: np.ndarray, ref: np.ndarray, ci: np.ndarray, cj: np.ndarray
+) -> None:
+    """Both rectangles, their overlap and its centre, the nodes' centres and the two distance segments (m)."""
+    draw_rects(ax, ri, facecolor=PARENT_FACE, edgecolor=NODE_EDGE, linewidth=1.6, zorder=2)
+    draw_rects(ax, rj, facecolor=CHILD_FACE, edgecolor=ROUTE_EDGE, linewidth=1.6, alpha=0.85, zorder=2)
     draw_rects(ax, o, facecolor="0.35", edgecolor="k", linewidth=1.0, zorder=3)
     ax.plot([ci[0], ref[0]], [ci[1], ref[1]], color=NODE_EDGE, lw=1.8, ls="--", zorder=4)
     ax.plot([cj[0], ref[0]], [cj[1], ref[1]], color=ROUTE_EDGE, lw=1.8, ls="--", zorder=4)
@@ -365,17 +338,10 @@ def fig03_edge_cost(rect_i: Any, rect_j: Any, gamma: float = 1.0, *, ax: Axes | 
             zorder=7,
             bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 0.5},
         )
-    info = (
-        rf"$d_i = \|c_i - ref_i\|$ = {di:.2f} m"
-        "\n"
-        rf"$d_{{i+1}} = \|c_{{i+1}} - ref_i\|$ = {dj:.2f} m"
-        "\n"
-        rf"$A_i$ = {area:.2f} m$^2$, $\gamma$ = {gamma:g} m$^3$"
-        "\n"
-        rf"$\gamma / A_i$ = {gamma / area:.3f} m"
-        "\n"
-        rf"cost = {cost:.3f} m"
-    )
+
+
+def _label_edge_terms(ax: Axes, ri: np.ndarray, rj: np.ndarray, o: np.ndarray, info: str) -> None:
+    """The table of the cost's terms beside the axes, and the labels of the overlap and the nodes."""
     ax.text(
         1.03,
         0.0,
@@ -417,6 +383,57 @@ def fig03_edge_cost(rect_i: Any, rect_j: Any, gamma: float = 1.0, *, ax: Axes | 
         va="top",
         ha="right",
     )
+
+
+def fig03_edge_cost(rect_i: Any, rect_j: Any, gamma: float = 1.0, *, ax: Axes | None = None) -> Figure:
+    """Fig. 3: the terms of the edge cost (14) for a parent node i and a child node i+1.
+
+    Draws both rectangles, their centres, the overlap ``A_i`` (dark grey), its centre
+    ``ref_i`` and the two distance segments, annotated with the cost from
+    :func:`mpcgraph_lib.graph.edge_cost`::
+
+        cost = ||center_i - ref_i|| + ||center_{i+1} - ref_i|| + gamma / A_i
+
+    Parameters
+    ----------
+    rect_i, rect_j : (4,) array_like
+        Parent and child rectangles ``[xmin, ymin, xmax, ymax]`` in m; they must overlap.
+    gamma : float, optional
+        Weight of the reciprocal overlap area, in m^3 (paper: 1).
+    ax : matplotlib.axes.Axes, optional
+        Draw into these axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    ri = np.asarray(rect_i, dtype=float).reshape(4)
+    rj = np.asarray(rect_j, dtype=float).reshape(4)
+    cost, o, ref = edge_cost(ri, rj, gamma)
+    cost = float(cost)
+    if not np.isfinite(cost):
+        raise ValueError("the rectangles do not overlap with positive area")
+    area = float((o[2] - o[0]) * (o[3] - o[1]))
+    ci = np.array([(ri[0] + ri[2]) / 2, (ri[1] + ri[3]) / 2])
+    cj = np.array([(rj[0] + rj[2]) / 2, (rj[1] + rj[3]) / 2])
+    di, dj = float(np.linalg.norm(ci - ref)), float(np.linalg.norm(cj - ref))
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.4, 5.4), layout="constrained")
+    else:
+        fig = ax.figure
+    _draw_edge_terms(ax, ri, rj, o, ref, ci, cj)
+    info = (
+        rf"$d_i = \|c_i - ref_i\|$ = {di:.2f} m"
+        "\n"
+        rf"$d_{{i+1}} = \|c_{{i+1}} - ref_i\|$ = {dj:.2f} m"
+        "\n"
+        rf"$A_i$ = {area:.2f} m$^2$, $\gamma$ = {gamma:g} m$^3$"
+        "\n"
+        rf"$\gamma / A_i$ = {gamma / area:.3f} m"
+        "\n"
+        rf"cost = {cost:.3f} m"
+    )
+    _label_edge_terms(ax, ri, rj, o, info)
     lo = np.minimum(ri[:2], rj[:2])
     hi = np.maximum(ri[2:], rj[2:])
     pad = 0.1 * float(np.max(hi - lo))
@@ -425,7 +442,7 @@ def fig03_edge_cost(rect_i: Any, rect_j: Any, gamma: float = 1.0, *, ax: Axes | 
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    outside_legend(ax)
     ax.set_title(r"edge cost (14): $d_i + d_{i+1} + \gamma / A_i$" + f" = {cost:.3f} m", fontsize=11)
     return fig
 
@@ -461,7 +478,7 @@ def fig_graph(
     draw_rects(ax, graph.rects, facecolor=(0.12, 0.37, 0.66, 0.10), edgecolor=NODE_EDGE, linewidth=0.6)
     if title is None:
         title = f"{graph.n_nodes} nodes generated ({len(graph.edges)} overlap edges)"
-    ax.set_title(f"{panel} {title}".strip())
+    panel_title(ax, panel, title)
     return fig
 
 
@@ -504,58 +521,18 @@ def fig_route(
     """
     fig, ax = map_figure(ax, m)
     draw_map(ax, m)
-    draw_rects(ax, graph.rects, facecolor="none", edgecolor="0.75", linewidth=0.4, zorder=1.5)
-    route = list(policy.route)
-    body = [i for i in route if i != policy.goal_id]
-    draw_rects(
-        ax, policy.rects[body], facecolor=(0.96, 0.64, 0.35, 0.28), edgecolor=ROUTE_EDGE, linewidth=1.0, zorder=2
-    )
-    draw_rects(ax, policy.rects[policy.goal_id], facecolor=GOAL_FACE, edgecolor="k", linewidth=0.8, alpha=0.9, zorder=4)
-    refs, heads = policy.route_refs()
+    draw_route(ax, policy, graph.rects, route_alpha=0.28, goal_face=GOAL_FACE)
     xmin, ymin, xmax, ymax = m.bounds
     L = arrow_length if arrow_length is not None else 0.04 * max(xmax - xmin, ymax - ymin)
-    ax.quiver(
-        refs[:, 0],
-        refs[:, 1],
-        L * np.cos(heads),
-        L * np.sin(heads),
-        angles="xy",
-        scale_units="xy",
-        scale=1.0,
-        color=ARROW_RED,
-        width=0.004,
-        zorder=5,
-        label=r"target frame $+x_t$",
-    )
-    ax.plot(
-        refs[:, 0],
-        refs[:, 1],
-        "o",
-        color=ref_color,
-        mec="k",
-        mew=0.5,
-        ms=5,
-        zorder=6,
-        linestyle="none",
-        label="reference points",
-    )
-    ax.plot(*policy.start, "s", color="k", ms=6, zorder=7, linestyle="none", label="start")
-    ax.plot(
-        *policy.goal,
-        "*",
-        color=GOAL_FACE,
-        mec="k",
-        mew=0.6,
-        ms=13,
-        zorder=7,
-        linestyle="none",
-        label=f"goal (square of side {policy.goal_side:.2f} m)",
-    )
-    ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.6), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    draw_targets(ax, policy, ref_color, L, ms=5)
+    targets_legend(ax, ref_color)
+    goal = f"goal (square of side {policy.goal_side:.2f} m)"
+    draw_start_goal(ax, policy.start, policy.goal, goal_label=goal, start_label="start")
+    route_legend(ax, 0.6)
+    outside_legend(ax)
     if title is None:
-        title = f"route of {len(route)} nodes (goal square included)"
-    ax.set_title(f"{panel} {title}".strip())
+        title = f"route of {len(policy.route)} nodes (goal square included)"
+    panel_title(ax, panel, title)
     return fig
 
 
@@ -591,7 +568,7 @@ def fig_node_counts(counts_by_map: Mapping[str, Sequence[int]], paper: Mapping[s
             lo, hi = min(lo, ref), max(hi, ref)
         width = max(1.0, math.ceil((hi - lo + 1) / 12))
         bins = np.arange(lo - width / 2, hi + width, width)
-        counts, _, _ = ax.hist(c, bins=bins, color="#9ecae1", edgecolor=NODE_EDGE, label=f"ours ({len(c)} seeds)")
+        counts, _, _ = ax.hist(c, bins=bins, color=NODE_FILL, edgecolor=NODE_EDGE, label=f"ours ({len(c)} seeds)")
         top = max(1.0, float(np.max(counts)))
         ax.plot(c, -0.08 * top + 0.04 * top * rng.uniform(-1, 1, len(c)), "|", color=NODE_EDGE, ms=8)
         mean = float(c.mean())

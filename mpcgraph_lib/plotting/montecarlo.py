@@ -9,14 +9,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.patches import Rectangle
 
-from .maps import draw_map, draw_rects, map_figure
+from .maps import draw_map, map_figure
+from .panels import add_inset, draw_route, draw_start_goal, outside_legend, panel_title, route_legend
 from .runs import held, input_time
 from .style import (
     NOISY_RED,
     NOMINAL_BLUE,
-    ROUTE_EDGE,
     SAT_BLACK,
     TRAJ_GREEN,
 )
@@ -52,41 +51,19 @@ FAILURE_MARKERS: dict[str, tuple[str, str, str]] = {
 }
 
 
-def _draw_route_context(ax: Axes, mission: Any, lw_scale: float = 1.0) -> None:
-    """Map, faint graph nodes, the route's rectangles (orange) and the goal square (black)."""
-    pol = mission.policy
+def _draw_context(ax: Axes, mission: Any, lw_scale: float = 1.0) -> None:
+    """Map, faint graph nodes, the route and the start and goal markers (no legend entries)."""
     draw_map(ax, mission.map)
-    draw_rects(ax, mission.graph.rects, facecolor="none", edgecolor="0.82", linewidth=0.35 * lw_scale, zorder=1.5)
-    body = [i for i in pol.route if i != pol.goal_id]
-    draw_rects(
-        ax,
-        pol.rects[body],
-        facecolor=(0.96, 0.64, 0.35, 0.16),
-        edgecolor=ROUTE_EDGE,
-        linewidth=0.8 * lw_scale,
-        zorder=2,
-    )
-    draw_rects(
-        ax, pol.rects[pol.goal_id], facecolor=(0.0, 0.0, 0.0, 0.06), edgecolor="k", linewidth=1.2 * lw_scale, zorder=4
-    )
+    draw_route(ax, mission.policy, mission.graph.rects, lw_scale=lw_scale)
+    draw_start_goal(ax, mission.scenario.start, mission.policy.goal, zorder=9)
 
 
-def _start_goal(ax: Axes, mission: Any, label: bool = True) -> None:
-    sc, pol = mission.scenario, mission.policy
-    ax.plot(
-        sc.start[0], sc.start[1], "o", color="k", ms=6, zorder=9, linestyle="none", label="start" if label else None
-    )
-    ax.plot(
-        *pol.goal,
-        "*",
-        color="gold",
-        mec="k",
-        mew=0.6,
-        ms=11,
-        zorder=9,
-        linestyle="none",
-        label=f"goal (square of side {pol.goal_side:.2f} m)" if label else None,
-    )
+def _context_legend(ax: Axes, mission: Any) -> None:
+    """Legend entries of :func:`_draw_context`, after the figure's own, and the legend itself."""
+    goal = f"goal (square of side {mission.policy.goal_side:.2f} m)"
+    draw_start_goal(ax, [np.nan, np.nan], [np.nan, np.nan], goal_label=goal, start_label="start")
+    route_legend(ax)
+    outside_legend(ax)
 
 
 def fig_mc_trajectories(
@@ -135,7 +112,7 @@ def fig_mc_trajectories(
     from matplotlib.collections import LineCollection
 
     fig, ax = map_figure(ax, mission.map, size=6.6)
-    _draw_route_context(ax, mission)
+    _draw_context(ax, mission)
     ok = [r for r in results if int(r["success"])]
     failed = [r for r in results if not int(r["success"])]
     segs = [np.asarray(paths[int(r["seed"])], dtype=float) for r in ok if int(r["seed"]) in paths]
@@ -168,12 +145,10 @@ def fig_mc_trajectories(
         )
     if not failed:
         ax.plot([], [], linestyle="none", label="failed runs: none")
-    _start_goal(ax, mission)
-    ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.5), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    _context_legend(ax, mission)
     if title is None:
         title = f"{len(ok)} of {len(results)} runs reach the goal"
-    ax.set_title(f"{panel} {title}".strip())
+    panel_title(ax, panel, title)
     return fig
 
 
@@ -226,50 +201,29 @@ def fig_noisy_vs_nominal(
     dmax = float(gap[k]) if n else 0.0
 
     def draw(a: Axes, lw_scale: float = 1.0) -> None:
-        _draw_route_context(a, mission, lw_scale)
+        _draw_context(a, mission, lw_scale)
         a.plot(nominal.X[:, 0], nominal.X[:, 1], "--", color=NOMINAL_BLUE, lw=1.6 * lw_scale, zorder=6)
         a.plot(noisy.X[:, 0], noisy.X[:, 1], "-", color=NOISY_RED, lw=1.1 * lw_scale, zorder=7)
-        _start_goal(a, mission, label=False)
 
     draw(ax)
     snr = "" if noisy.snr is None else f", SNR = {noisy.snr:g}"
     ax.plot([], [], "-", color=NOISY_RED, lw=1.1, label=f"noisy run (seed {noisy.seed}{snr}): {noisy.reason}")
     ax.plot([], [], "--", color=NOMINAL_BLUE, lw=1.6, label=f"noise-free run: {nominal.reason}")
-    _start_goal(ax, mission)
-    ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.5), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
+    _context_legend(ax, mission)
     if inset and n:
         xmin, ymin, xmax, ymax = mission.map.bounds
         hw = inset_half_width if inset_half_width is not None else max(0.04 * max(xmax - xmin, ymax - ymin), 3 * dmax)
-        j = int(near[k])
-        cx = 0.5 * (noisy.X[k, 0] + nominal.X[j, 0])
-        cy = 0.5 * (noisy.X[k, 1] + nominal.X[j, 1])
-        axi = ax.inset_axes((1.10, 0.0, 0.42, 0.42))
-        draw(axi, lw_scale=1.2)
-        axi.plot(
-            [noisy.X[k, 0], nominal.X[j, 0]],
-            [noisy.X[k, 1], nominal.X[j, 1]],
-            "o-",
-            color="0.2",
-            ms=3,
-            lw=0.8,
-            zorder=8,
-        )
-        axi.set_xlim(cx - hw, cx + hw)
-        axi.set_ylim(cy - hw, cy + hw)
-        axi.set_aspect("equal", adjustable="box")
-        axi.tick_params(labelsize=7)
-        axi.set_xlabel("")
-        axi.set_ylabel("")
-        axi.set_title(f"largest distance {dmax:.2f} m, at t = {float(noisy.t[k]):.1f} s (x, y in m)", fontsize=8)
-        ax.add_patch(
-            Rectangle(
-                (cx - hw, cy - hw), 2 * hw, 2 * hw, fill=False, edgecolor="0.3", linestyle=":", linewidth=1.0, zorder=9
-            )
-        )
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+        pair = np.array([noisy.X[k, :2], nominal.X[int(near[k]), :2]])
+
+        def draw_inset(a: Axes) -> None:
+            draw(a, lw_scale=1.2)
+            a.plot(pair[:, 0], pair[:, 1], "o-", color="0.2", ms=3, lw=0.8, zorder=8)
+
+        where = f"largest distance {dmax:.2f} m, at t = {float(noisy.t[k]):.1f} s (x, y in m)"
+        add_inset(ax, pair.mean(axis=0), hw, draw_inset, where)
     if title is None:
         title = f"noisy vs noise-free run (largest distance between the paths {dmax:.2f} m)"
-    ax.set_title(f"{panel} {title}".strip())
+    panel_title(ax, panel, title)
     return fig
 
 
@@ -336,7 +290,7 @@ def fig_forces_cmd_applied(
         ax.set_ylim(-lim, lim)
         ax.set_ylabel(f"${name[0]}_{{{name[1:]}}}$ [N]" if name[1:].isdigit() else f"{name} [N]")
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+        outside_legend(ax)
     axs[-1, 0].set_xlabel("t [s]")
     if run.steps:
         axs[-1, 0].set_xlim(t[0], t[-1])

@@ -8,17 +8,26 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.patches import Rectangle
 
-from .maps import draw_map, draw_rects, map_figure
+from .maps import draw_map, map_figure
+from .panels import (
+    add_inset,
+    draw_route,
+    draw_start_goal,
+    draw_targets,
+    outside_legend,
+    panel_title,
+    route_legend,
+    targets_legend,
+)
 from .style import (
-    ARROW_RED,
     BOUND_DARK,
     R_BOUND_GREEN,
     REF_PINK,
-    ROUTE_EDGE,
+    SURGE_BLUE,
     THRUSTER_COLORS,
     TRAJ_GREEN,
+    YAW_RED,
 )
 
 __all__ = ["PAPER_MPC_CPU_S", "fig_trajectory", "fig_forces", "fig_speeds"]
@@ -101,102 +110,41 @@ def fig_trajectory(
     """
     m, pol = mission.map, mission.policy
     fig, ax = map_figure(ax, m, size=6.6)
-
-    refs, heads = pol.route_refs()
     xmin, ymin, xmax, ymax = m.bounds
     L = arrow_length if arrow_length is not None else 0.05 * max(xmax - xmin, ymax - ymin)
 
     def draw(a: Axes, lw_scale: float = 1.0, ms_scale: float = 1.0, length: float = L) -> None:
         draw_map(a, m)
-        if show_graph:
-            draw_rects(a, mission.graph.rects, facecolor="none", edgecolor="0.8", linewidth=0.4, zorder=1.5)
-        body = [i for i in pol.route if i != pol.goal_id]
-        draw_rects(
-            a,
-            pol.rects[body],
-            facecolor=(0.96, 0.64, 0.35, 0.16),
-            edgecolor=ROUTE_EDGE,
-            linewidth=0.8 * lw_scale,
-            zorder=2,
-        )
-        draw_rects(
-            a,
-            pol.rects[pol.goal_id],
-            facecolor=(0.0, 0.0, 0.0, 0.06),
-            edgecolor="k",
-            linewidth=1.3 * lw_scale,
-            zorder=4,
-        )
+        draw_route(a, pol, mission.graph.rects if show_graph else None, lw_scale=lw_scale)
         a.plot(run.X[:, 0], run.X[:, 1], "-", color=TRAJ_GREEN, lw=1.8 * lw_scale, zorder=5)
-        a.plot(
-            refs[:, 0],
-            refs[:, 1],
-            "o",
-            color=ref_color,
-            mec="k",
-            mew=0.5,
-            ms=4.5 * ms_scale,
-            zorder=6,
-            linestyle="none",
-        )
-        a.quiver(
-            refs[:, 0],
-            refs[:, 1],
-            length * np.cos(heads),
-            length * np.sin(heads),
-            angles="xy",
-            scale_units="xy",
-            scale=1.0,
-            color=ARROW_RED,
-            width=0.005,
-            headwidth=4,
-            headlength=5,
-            zorder=7,
-        )
-        a.plot(run.X[0, 0], run.X[0, 1], "o", color="k", ms=6, zorder=8, linestyle="none")
-        a.plot(*pol.goal, "*", color="gold", mec="k", mew=0.6, ms=10 * ms_scale, zorder=8, linestyle="none")
+        draw_targets(a, pol, ref_color, length, ms=4.5 * ms_scale, zorder=6)
+        draw_start_goal(a, run.X[0, :2], pol.goal, ms_scale=ms_scale)
 
     draw(ax)
-    # legend proxies
     ax.plot([], [], "-", color=TRAJ_GREEN, lw=1.8, label="trajectory")
-    ax.plot([], [], "o", color=ref_color, mec="k", mew=0.5, ms=5, linestyle="none", label="reference points")
-    ax.plot([], [], linestyle="none", marker=r"$\rightarrow$", color=ARROW_RED, ms=12, label=r"target frame $+x_t$")
-    ax.plot([], [], "s", color=(0.96, 0.64, 0.35, 0.5), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
+    targets_legend(ax, ref_color)
+    route_legend(ax)
     ax.plot(
         [],
         [],
         "s",
         color="white",
         mec="k",
-        mew=1.3,
+        mew=1.2,
         ms=8,
         linestyle="none",
         label=f"goal square (side {pol.goal_side:.2f} m)",
     )
-    ax.plot([], [], "*", color="gold", mec="k", ms=10, linestyle="none", label="goal point")
-    ax.plot([], [], "o", color="k", ms=6, linestyle="none", label="start")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    draw_start_goal(ax, [np.nan, np.nan], [np.nan, np.nan], goal_label="goal point", start_label="start")
+    outside_legend(ax)
     if inset:
         hw = inset_half_width if inset_half_width is not None else 4.0 * pol.goal_side
-        gx, gy = float(pol.goal[0]), float(pol.goal[1])
-        axi = ax.inset_axes((1.10, 0.0, 0.42, 0.42))
-        draw(axi, lw_scale=1.2, ms_scale=0.7, length=min(L, 0.3 * hw))
-        axi.set_xlim(gx - hw, gx + hw)
-        axi.set_ylim(gy - hw, gy + hw)
-        axi.set_aspect("equal", adjustable="box")
-        axi.tick_params(labelsize=7)
-        axi.set_xlabel("")
-        axi.set_ylabel("")
-        axi.set_title("near the goal (magnified; x, y in m)", fontsize=8)
-        ax.add_patch(
-            Rectangle(
-                (gx - hw, gy - hw), 2 * hw, 2 * hw, fill=False, edgecolor="0.3", linestyle=":", linewidth=1.0, zorder=9
-            )
-        )
+        title_i = "near the goal (magnified; x, y in m)"
+        add_inset(ax, pol.goal, hw, lambda a: draw(a, lw_scale=1.2, ms_scale=0.7, length=min(L, 0.3 * hw)), title_i)
     if title is None:
         outcome = "goal reached" if run.success else f"failed ({run.reason})"
         title = f"trajectory: {outcome} after {run.sim_time:.1f} s"
-    ax.set_title(f"{panel} {title}".strip())
+    panel_title(ax, panel, title)
     return fig
 
 
@@ -254,7 +202,7 @@ def fig_forces(mission: Any, run: Any, *, which: str = "applied", panel: str = "
     axs[-1, 0].set_xlim(t[0], t[-1])
     for ax in axs[:, 0]:
         ax.plot([], [], color=BOUND_DARK, ls="--", label=f"bounds {b.F_min:g}, {b.F_max:g} N")
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+        outside_legend(ax)
     if title is None:
         title = f"{'applied' if which == 'applied' else 'commanded'} thruster forces"
     fig.suptitle(f"{panel} {title}".strip(), fontsize=11)
@@ -286,7 +234,7 @@ def fig_speeds(mission: Any, run: Any, *, panel: str = "", title: str | None = N
     b = mission.vessel.bounds
     t = np.asarray(run.t, dtype=float)
     fig, (au, ar) = plt.subplots(2, 1, figsize=(8.8, 4.6), sharex=True, layout="constrained")
-    au.plot(t, run.X[:, 3], color="#1f77b4", lw=1.3, label="surge speed $u$")
+    au.plot(t, run.X[:, 3], color=SURGE_BLUE, lw=1.3, label="surge speed $u$")
     if show_sway:
         au.plot(t, run.X[:, 4], color="0.55", lw=1.0, label="sway speed $v$")
     for bound in (b.u_min, b.u_max):
@@ -295,9 +243,9 @@ def fig_speeds(mission: Any, run: Any, *, panel: str = "", title: str | None = N
     su = b.u_max - b.u_min
     au.set_ylim(b.u_min - 0.1 * su, b.u_max + 0.1 * su)
     au.set_ylabel("u [m/s]")
-    au.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    outside_legend(au)
     au.grid(alpha=0.3)
-    ar.plot(t, run.X[:, 5], color="#d62728", lw=1.3, label="yaw rate $r$")
+    ar.plot(t, run.X[:, 5], color=YAW_RED, lw=1.3, label="yaw rate $r$")
     for bound in (b.r_min, b.r_max):
         ar.axhline(bound, color=R_BOUND_GREEN, ls="--", lw=1.1)
     ar.plot([], [], color=R_BOUND_GREEN, ls="--", label=f"$r$ bounds\n{b.r_min:g}, {b.r_max:g} rad/s")
@@ -306,7 +254,7 @@ def fig_speeds(mission: Any, run: Any, *, panel: str = "", title: str | None = N
     ar.set_ylabel("r [rad/s]")
     ar.set_xlabel("t [s]")
     ar.set_xlim(t[0], t[-1])
-    ar.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    outside_legend(ar)
     ar.grid(alpha=0.3)
     if title is None:
         title = "surge speed and yaw rate"

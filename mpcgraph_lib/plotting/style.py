@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 
 __all__ = [
@@ -11,9 +12,11 @@ __all__ = [
     "LAND",
     "WATER",
     "NODE_EDGE",
+    "NODE_FILL",
     "ROUTE_FACE",
     "ROUTE_EDGE",
     "GOAL_FACE",
+    "GOAL_SQUARE_FACE",
     "REF_PINK",
     "ARROW_RED",
     "TRAJ_GREEN",
@@ -24,6 +27,15 @@ __all__ = [
     "NOMINAL_BLUE",
     "NOISY_RED",
     "SAT_BLACK",
+    "SURGE_BLUE",
+    "YAW_RED",
+    "OMEGA_BLUE",
+    "OMEGA1_PURPLE",
+    "WORST_ORANGE",
+    "PARENT_FACE",
+    "CHILD_FACE",
+    "DIRECTION2_PURPLE",
+    "route_face",
     "savefig",
 ]
 
@@ -31,9 +43,11 @@ OBSTACLE_GREY = "0.62"
 LAND = "#d9c29a"
 WATER = "#cfe3f3"
 NODE_EDGE = "#1f5fa8"
+NODE_FILL = "#9ecae1"
 ROUTE_FACE = "#f4a259"
 ROUTE_EDGE = "#b3541e"
 GOAL_FACE = "#2a9d4b"
+GOAL_SQUARE_FACE = (0.0, 0.0, 0.0, 0.06)
 REF_PINK = "#e75480"
 ARROW_RED = "#d62728"
 
@@ -46,6 +60,33 @@ THRUSTER_COLORS = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17be
 NOMINAL_BLUE = "#1f5fa8"
 NOISY_RED = "#d62728"
 SAT_BLACK = "k"
+
+SURGE_BLUE = "#1f77b4"
+YAW_RED = "#d62728"
+
+OMEGA_BLUE = "#1f5fa8"
+OMEGA1_PURPLE = "#6a3d9a"
+WORST_ORANGE = "#e6550d"
+
+PARENT_FACE = "#dbe9f6"
+CHILD_FACE = "#fde5cf"
+DIRECTION2_PURPLE = "#6a3d9a"
+
+
+def route_face(alpha: float) -> tuple[float, float, float, float]:
+    """:data:`ROUTE_FACE` as an RGBA tuple with the given opacity (route rectangles and their legend swatch).
+
+    Parameters
+    ----------
+    alpha : float
+        Opacity in [0, 1].
+
+    Returns
+    -------
+    tuple of float
+        ``(r, g, b, alpha)``, each in [0, 1].
+    """
+    return to_rgba(ROUTE_FACE, alpha)
 
 
 def savefig(fig: Figure, folder: str | Path, name: str, dpi: int = 150) -> Path:

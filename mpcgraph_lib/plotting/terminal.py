@@ -8,6 +8,7 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
@@ -15,8 +16,11 @@ from .style import (
     ARROW_RED,
     BOUND_DARK,
     NODE_EDGE,
+    OMEGA1_PURPLE,
+    OMEGA_BLUE,
     R_BOUND_GREEN,
     THRUSTER_COLORS,
+    WORST_ORANGE,
 )
 
 __all__ = ["STATE_LABELS", "ellipse_projection", "fig_terminal_region", "fig_terminal_decay"]
@@ -102,26 +106,58 @@ def fig_terminal_region(
     -------
     matplotlib.figure.Figure
     """
-    from ..terminal import ca_condition
+    from ..terminal import condition_along_rays, ellipsoid_points, on_level
 
-    P, a, a1, kap = ti.P, float(ti.alpha), float(ti.alpha_1), float(ti.kappa)
-    b = vessel.bounds
+    a, a1, kap = float(ti.alpha), float(ti.alpha_1), float(ti.kappa)
     fig, axs = plt.subplots(1, 3, figsize=(14.5, 4.6), layout="constrained")
     for ax, idx, name in ((axs[0], (0, 1), "(a) position error"), (axs[1], (3, 5), "(b) surge speed and yaw rate")):
-        for lev, color, lab, ls in (
-            (a1, "#6a3d9a", r"$\Omega_{\alpha_1}$", "--"),
-            (a, "#1f5fa8", r"$\Omega_\alpha$", "-"),
-        ):
-            e = ellipse_projection(P, lev, idx)
-            ax.fill(e[:, 0], e[:, 1], color=color, alpha=0.12 if ls == "-" else 0.05)
-            ax.plot(e[:, 0], e[:, 1], color=color, ls=ls, lw=1.6, label=f"{lab} (level {lev:.3g})")
-        ax.set_xlabel(STATE_LABELS[idx[0]])
-        ax.set_ylabel(STATE_LABELS[idx[1]])
-        ax.set_title(f"{name}: projection")
-        ax.grid(alpha=0.3)
-        ax.set_aspect("equal", adjustable="datalim")
-    # bounds in (u, r): the view is the shadow of Omega_alpha_1 with a margin; bounds inside it are drawn
-    ax = axs[1]
+        _region_projection(ax, ti.P, a, a1, idx, name)
+    _ur_bounds(axs[1], ti.P, a1, vessel.bounds)
+    for ax in axs[:2]:
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    # (c) condition along rays
+    lv = np.geomspace(a / 100, 4 * a1, 120) if levels is None else np.asarray(levels, dtype=float)
+    vals = condition_along_rays(vessel, ti, ellipsoid_points(ti.P, n_rays, seed), lv)
+    ax = axs[2]
+    for j in range(min(n_show, n_rays)):
+        ax.plot(lv, vals[:, j], color="0.7", lw=0.6, zorder=1)
+    ax.plot([], [], color="0.7", lw=0.6, label=f"{min(n_show, n_rays)} single rays")
+    ax.plot(lv, vals.max(axis=1), color="k", lw=2.0, zorder=3, label=f"max over {n_rays} random rays")
+    if extra_rays is not None:
+        ev = condition_along_rays(vessel, ti, on_level(ti.P, extra_rays), lv)
+        for j in range(ev.shape[1]):
+            ax.plot(lv, ev[:, j], color=WORST_ORANGE, lw=2.0, ls="-.", zorder=4, label=extra_label if j == 0 else None)
+    ax.axhline(0.0, color=ARROW_RED, lw=1.2, zorder=2, label="condition limit 0")
+    ax.axhline(-kap, color="0.4", ls=":", lw=1.2, label=rf"$-\kappa$ = {-kap:.3f} 1/s")
+    ax.axvline(a, color=OMEGA_BLUE, lw=1.4, label=rf"$\alpha$ = {a:.3g}")
+    ax.axvline(a1, color=OMEGA1_PURPLE, ls="--", lw=1.4, label=rf"$\alpha_1$ = {a1:.3g}")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"level $c = \tilde x^\top P \tilde x$")
+    ax.set_ylabel(r"$(\tilde x^\top P\varphi(\tilde x) - \kappa\, \tilde x^\top P \tilde x)\,/\,c$ [1/s]")
+    ax.set_title("(c) Chen–Allgöwer condition along rays")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    return fig
+
+
+def _region_projection(ax: Axes, P: np.ndarray, a: float, a1: float, idx: tuple[int, int], name: str) -> None:
+    """Shadows of ``Omega_alpha`` and ``Omega_alpha_1`` on the coordinate plane ``idx``."""
+    for lev, color, lab, ls in (
+        (a1, OMEGA1_PURPLE, r"$\Omega_{\alpha_1}$", "--"),
+        (a, OMEGA_BLUE, r"$\Omega_\alpha$", "-"),
+    ):
+        e = ellipse_projection(P, lev, idx)
+        ax.fill(e[:, 0], e[:, 1], color=color, alpha=0.12 if ls == "-" else 0.05)
+        ax.plot(e[:, 0], e[:, 1], color=color, ls=ls, lw=1.6, label=f"{lab} (level {lev:.3g})")
+    ax.set_xlabel(STATE_LABELS[idx[0]])
+    ax.set_ylabel(STATE_LABELS[idx[1]])
+    ax.set_title(f"{name}: projection")
+    ax.grid(alpha=0.3)
+    ax.set_aspect("equal", adjustable="datalim")
+
+
+def _ur_bounds(ax: Axes, P: np.ndarray, a1: float, b: Any) -> None:
+    """The ``u`` and ``r`` bounds inside a view of the shadow of ``Omega_alpha_1`` (with a margin)."""
     e1 = ellipse_projection(P, a1, (3, 5))
     ext_u = 1.3 * float(np.max(np.abs(e1[:, 0])))
     ext_r = 1.3 * float(np.max(np.abs(e1[:, 1])))
@@ -149,39 +185,6 @@ def fig_terminal_region(
     ax.set_xlim(-ext_u, ext_u)
     ax.set_ylim(-ext_r, ext_r)
     ax.set_aspect("auto")
-    for ax in axs[:2]:
-        ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
-    # (c) condition along rays
-    rng = np.random.default_rng(seed)
-    z = rng.standard_normal((n_rays, P.shape[0]))
-    d = z / np.sqrt(np.einsum("ij,jk,ik->i", z, P, z))[:, None]
-    lv = np.geomspace(a / 100, 4 * a1, 120) if levels is None else np.asarray(levels, dtype=float)
-    A_K = ti.A + ti.B @ ti.K
-    vals = np.empty((len(lv), n_rays))
-    for k, c in enumerate(lv):
-        vals[k] = ca_condition(vessel, ti.K, A_K, P, kap, math.sqrt(c) * d) / c
-    ax = axs[2]
-    for j in range(min(n_show, n_rays)):
-        ax.plot(lv, vals[:, j], color="0.7", lw=0.6, zorder=1)
-    ax.plot([], [], color="0.7", lw=0.6, label=f"{min(n_show, n_rays)} single rays")
-    ax.plot(lv, vals.max(axis=1), color="k", lw=2.0, zorder=3, label=f"max over {n_rays} random rays")
-    if extra_rays is not None:
-        e = np.atleast_2d(np.asarray(extra_rays, dtype=float))
-        e = e / np.sqrt(np.einsum("ij,jk,ik->i", e, P, e))[:, None]
-        ev = np.array([ca_condition(vessel, ti.K, A_K, P, kap, math.sqrt(c) * e) / c for c in lv])
-        for j in range(len(e)):
-            ax.plot(lv, ev[:, j], color="#e6550d", lw=2.0, ls="-.", zorder=4, label=extra_label if j == 0 else None)
-    ax.axhline(0.0, color=ARROW_RED, lw=1.2, zorder=2, label="condition limit 0")
-    ax.axhline(-kap, color="0.4", ls=":", lw=1.2, label=rf"$-\kappa$ = {-kap:.3f} 1/s")
-    ax.axvline(a, color="#1f5fa8", lw=1.4, label=rf"$\alpha$ = {a:.3g}")
-    ax.axvline(a1, color="#6a3d9a", ls="--", lw=1.4, label=rf"$\alpha_1$ = {a1:.3g}")
-    ax.set_xscale("log")
-    ax.set_xlabel(r"level $c = \tilde x^\top P \tilde x$")
-    ax.set_ylabel(r"$(\tilde x^\top P\varphi(\tilde x) - \kappa\, \tilde x^\top P \tilde x)\,/\,c$ [1/s]")
-    ax.set_title("(c) Chen–Allgöwer condition along rays")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
-    return fig
 
 
 def fig_terminal_decay(t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: Any, vessel: Any) -> Figure:
@@ -218,8 +221,8 @@ def fig_terminal_decay(t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: Any, ves
         1, 3, figsize=(15, 4.2), layout="constrained", gridspec_kw={"width_ratios": [1.0, 1.0, 0.7]}
     )
     for k in range(len(X)):
-        av.plot(t, V[k] / ti.alpha, color="#1f5fa8", lw=0.8, alpha=0.5)
-    av.plot([], [], color="#1f5fa8", lw=0.8, label=f"{len(X)} runs from $\\partial\\Omega_\\alpha$")
+        av.plot(t, V[k] / ti.alpha, color=OMEGA_BLUE, lw=0.8, alpha=0.5)
+    av.plot([], [], color=OMEGA_BLUE, lw=0.8, label=f"{len(X)} runs from $\\partial\\Omega_\\alpha$")
     av.axhline(1.0, color=ARROW_RED, lw=1.0, label=r"boundary $\tilde x^\top P \tilde x = \alpha$")
     av.set_yscale("log")
     av.set_xlabel("t [s]")
