@@ -22,11 +22,7 @@ MAX_FUNCTION_LOC = 80
 LONG_FUNCTIONS: dict[str, str] = {}
 
 #: Private names still used across modules, with the reason.
-PRIVATE_USES: dict[tuple[str, str, str], str] = {
-    ("mpcgraph_lib.plotting.graphs", "mpcgraph_lib.graph", name): "Fig. 2 still replays node generation "
-    "itself; to be drawn from graph.node_generation"
-    for name in ("_Grid", "_expand", "_grow_square", "_rasterise")
-}
+PRIVATE_USES: dict[tuple[str, str, str], str] = {}
 
 #: Modules still over the limit, with the reason.
 LONG_MODULES: dict[str, str] = {

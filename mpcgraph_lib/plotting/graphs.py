@@ -71,7 +71,7 @@ class NodeGenerationSteps:
     first_axis : int
         Direction 1: 0 = x (east-west), 1 = y (north-south); direction 2 is the other axis.
     sample_index : int
-        Position of the sample in the sampler's stream for this seed (0 = first draw).
+        Position of the sample among the sampler's draws for this seed (0 = first draw).
     delta : tuple of float
         Cell sides ``(dx, dy)`` in m (the expansion step).
     """
@@ -93,13 +93,10 @@ def node_generation_steps(
     min_growth_cells: int = 2,
     max_draws: int = 20000,
 ) -> NodeGenerationSteps:
-    """Seed square and expanded rectangle for one sample, with the library's own algorithm.
+    """Seed square and expanded rectangle of one node, as :func:`mpcgraph_lib.graph.build_graph` grows it.
 
-    The samples are drawn exactly as :func:`mpcgraph_lib.graph.build_graph` draws them for
-    ``seed`` (same generator, same batch layout), so ``pick="first"`` reproduces node 0 of
-    ``build_graph(m, config, seed)``.  Growth and expansion call the graph module's
-    ``_rasterise``, ``_Grid``, ``_grow_square`` and ``_expand`` (private helpers; a public
-    hook for one node would remove the grid set-up repeated here).
+    The steps are those of :func:`mpcgraph_lib.graph.node_generation` for ``seed``, so the node
+    shown is a node of ``build_graph(m, config, seed)``.
 
     Parameters
     ----------
@@ -110,77 +107,51 @@ def node_generation_steps(
     seed : int, optional
         Sampler seed.
     pick : {"visible", "first"}, optional
-        ``"first"``: the first free sample (node 0 of the graph).  ``"visible"``: the first
-        sample whose expansion grows the square by at least ``min_growth_cells`` cells along
-        *both* directions, so that Fig. 2(c) shows both steps; if none is found within
-        ``max_draws`` samples, the one with the largest growth.
+        ``"first"``: node 0 of the graph.  ``"visible"``: the first node whose expansion grows
+        the square by at least ``min_growth_cells`` cells along *both* directions, so that
+        Fig. 2(c) shows both steps; if none is found within ``max_draws`` samples, the one with
+        the largest growth.
     min_growth_cells : int, optional
         Growth required per direction for ``pick="visible"``, in cells.
     max_draws : int, optional
-        Samples examined for ``pick="visible"``.
+        Samples (draws, redrawn ones included) examined for ``pick="visible"``.
 
     Returns
     -------
     NodeGenerationSteps
     """
-    from .. import graph as G
+    from ..graph import Expansion, GridReady, Sample, SeedSquare, node_generation
 
     if pick not in ("visible", "first"):
         raise ValueError(f"pick must be 'visible' or 'first', got {pick!r}")
-    cfg = config or GraphConfig()
-    cfg.validate()
-    # grid set-up as in build_graph
-    xmin, ymin, xmax, ymax = m.bounds
-    W, H = xmax - xmin, ymax - ymin
-    delta = cfg.delta if cfg.delta is not None else 0.01 * max(W, H)
-    nx, ny = max(1, round(W / delta)), max(1, round(H / delta))
-    dx, dy = W / nx, H / ny
-    max_side = cfg.max_side if cfg.max_side is not None else cfg.max_side_frac * max(W, H)
-    max_x, max_y = max(1, int(max_side / dx + 1e-9)), max(1, int(max_side / dy + 1e-9))
-    grid = G._Grid(G._rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))
-    h0 = cfg.min_side_cells // 2
-    hmax = max(h0, (min(max_x, max_y) - 1) // 2)
-
-    def to_m(c: tuple[int, int, int, int]) -> np.ndarray:
-        return np.array([xmin + c[0] * dx, ymin + c[1] * dy, xmin + c[2] * dx, ymin + c[3] * dy])
-
-    rng = np.random.default_rng(int(seed))
-    batch = 4096
     best: tuple[int, NodeGenerationSteps] | None = None
-    drawn = 0
-    while drawn < max_draws:
-        u = rng.random((batch, 2))
-        ci = np.minimum((u[:, 0] * nx).astype(np.int64), nx - 1)
-        cj = np.minimum((u[:, 1] * ny).astype(np.int64), ny - 1)
-        axes = rng.integers(0, 2, size=batch)
-        for k in range(batch):
-            idx = drawn
-            drawn += 1
-            i, j = int(ci[k]), int(cj[k])
-            if grid.blocked[i, j]:
-                continue
-            sq = G._grow_square(grid, i, j, h0, hmax)
-            if sq is None:
-                continue
-            c = G._expand(grid, sq, int(axes[k]), max_x, max_y)
+    delta, draws, sample, square = (0.0, 0.0), 0, None, None
+    for step in node_generation(m, config, seed):
+        if isinstance(step, GridReady):
+            delta = (step.grid.dx, step.grid.dy)
+        elif isinstance(step, Sample):
+            if draws >= max_draws:
+                break
+            sample, draws = (step, draws), draws + 1
+        elif isinstance(step, SeedSquare):
+            square = step
+        elif isinstance(step, Expansion) and step.direction == 2 and sample is not None and square is not None:
+            first_axis = 1 - step.axis
             steps = NodeGenerationSteps(
-                q_rand=np.array([xmin + u[k, 0] * W, ymin + u[k, 1] * H]),
-                cell=(i, j),
-                square=to_m(sq),
-                rect=to_m(c),
-                first_axis=int(axes[k]),
-                sample_index=idx,
-                delta=(dx, dy),
+                q_rand=np.array(sample[0].point),
+                cell=sample[0].cell,
+                square=square.rect,
+                rect=step.rect,
+                first_axis=first_axis,
+                sample_index=sample[1],
+                delta=delta,
             )
-            if pick == "first":
-                return steps
+            sq, c = square.cells, step.cells
             growth = min((c[2] - c[0]) - (sq[2] - sq[0]), (c[3] - c[1]) - (sq[3] - sq[1]))
-            if growth >= min_growth_cells:
+            if pick == "first" or growth >= min_growth_cells:
                 return steps
             if best is None or growth > best[0]:
                 best = (growth, steps)
-            if drawn >= max_draws:
-                break
     if best is None:
         raise ValueError(f"no admissible seed square in {max_draws} samples on map {m.name!r}")
     return best[1]
