@@ -27,6 +27,7 @@ from .errors import ConfigError
 from .graph import NeighborhoodGraph, build_graph, config_for_map
 from .maps import Map, load_map
 from .mpc import MPCResult, NodeMPC, WarmStart
+from .noise import MAX_SNR_DB, NOISE_POWER, ActuatorNoise
 from .policy import Policy, plan
 from .scenarios import Scenario
 from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
@@ -44,9 +45,11 @@ __all__ = [
     "violations",
     "closed_loop_cost",
     "failed_result",
+    "WarmStartedController",
     "OUTCOMES",
     "RECT_TOL",
     "MAX_SNR_DB",
+    "NOISE_POWER",
     "VIOLATION_TOL",
 ]
 
@@ -58,10 +61,6 @@ RECT_TOL = 1e-3
 #: predicts with one RK4 step per interval while the plant takes ten, so an active bound can be
 #: exceeded by O(1e-4) between what was predicted and what happened.
 VIOLATION_TOL = 1e-3
-
-#: Largest SNR magnitude in dB (:class:`ActuatorNoise`): 10^30 either way is noise-free or
-#: pure noise for any thrust, and far from float overflow (10^308).
-MAX_SNR_DB = 300.0
 
 #: Possible values of :attr:`Run.reason`.
 OUTCOMES = ("goal", "collision", "left_workspace", "timeout", "solver")
@@ -147,160 +146,6 @@ def plant_function(vessel: Vessel, dt: float, substeps: int) -> Any:
     xs = ca.SX.sym("x", 6)
     Fs = ca.SX.sym("F", vessel.n_thrusters)
     return ca.Function("plant", [xs, Fs], [discrete_step(vessel, xs, Fs, dt, substeps, CASADI)])
-
-
-#: How the noise power is measured: over the commanded vector (``awgn`` on the vector of all
-#: thrusters) or thruster by thruster (``awgn`` on each thruster's command).
-NOISE_POWER = ("pooled", "per-thruster")
-
-
-@dataclass(frozen=True)
-class ActuatorNoise:
-    """Additive white thrust noise at a given SNR, then saturation (spec 3.6).
-
-    The noise power is the *measured* power of the command divided by the SNR, as MATLAB's
-    ``awgn(F, snr, 'measured')``; the paper's noise model is not stated beyond "SNR = 1", so
-    its readings are settings (notebook 08 compares them).
-
-    Attributes
-    ----------
-    snr : float
-        Signal-to-noise ratio (linear power ratio, or dB if ``snr_db``).
-    saturation : float
-        Applied forces are clipped to ``[-saturation, saturation]`` N.
-    snr_db : bool
-        Read ``snr`` in dB (MATLAB ``awgn`` convention): 0 dB is an SNR of 1, negative values
-        mean more noise than signal; at most :data:`MAX_SNR_DB` in magnitude.
-    power : str
-        ``"pooled"``: one noise power for all thrusters, ``mean(F_cmd^2) / SNR`` (N^2);
-        ``"per-thruster"``: thruster ``j`` gets ``F_cmd[j]^2 / SNR``.
-    hold : int
-        The unit-variance draw is held for this many control intervals (1: white noise at the
-        sampling rate); its scale follows the measured command power at every step.
-    """
-
-    snr: float
-    saturation: float = 25.0
-    snr_db: bool = False
-    power: str = "pooled"
-    hold: int = 1
-
-    def __post_init__(self) -> None:
-        for name in ("snr", "saturation"):
-            value = getattr(self, name)
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                number = math.nan
-            if isinstance(value, bool) or not math.isfinite(number):
-                raise ConfigError(f"{name} must be a finite number, got {value!r}", arguments=(name,))
-            object.__setattr__(self, name, number)
-        if not self.snr_db and self.snr <= 0:
-            raise ConfigError(
-                f"snr must be a positive number (linear power ratio), got {self.snr!r}", arguments=("snr",)
-            )
-        if self.snr_db and abs(self.snr) > MAX_SNR_DB:
-            raise ConfigError(
-                f"snr in dB must lie in [-{MAX_SNR_DB:g}, {MAX_SNR_DB:g}] (beyond, 10^(snr/10) is no usable "
-                f"power ratio), got {self.snr!r}",
-                arguments=("snr",),
-            )
-        if self.saturation <= 0:
-            raise ConfigError(f"saturation must be a positive number of newtons, got {self.saturation!r}")
-        if self.power not in NOISE_POWER:
-            raise ConfigError(f"power must be one of {', '.join(NOISE_POWER)}, got {self.power!r}")
-        if isinstance(self.hold, bool) or not isinstance(self.hold, (int, np.integer)) or self.hold < 1:
-            raise ConfigError(f"hold must be a positive whole number of control intervals, got {self.hold!r}")
-        object.__setattr__(self, "hold", int(self.hold))
-
-    @classmethod
-    def for_scenario(cls, scenario: Scenario, snr: float, snr_db: bool = False) -> ActuatorNoise:
-        """The noise of a scenario's noisy runs: its saturation and noise model at a given SNR.
-
-        Parameters
-        ----------
-        scenario : Scenario
-            Gives ``saturation`` (N), ``noise_power`` and ``noise_hold``.
-        snr : float
-            Signal-to-noise ratio (linear, or dB with ``snr_db``).
-        snr_db : bool, optional
-            Read ``snr`` in dB.
-
-        Returns
-        -------
-        ActuatorNoise
-        """
-        return cls(snr, scenario.saturation, snr_db=snr_db, power=scenario.noise_power, hold=scenario.noise_hold)
-
-    @property
-    def snr_linear(self) -> float:
-        """The SNR as a linear power ratio."""
-        return 10 ** (self.snr / 10) if self.snr_db else float(self.snr)
-
-    def sigma(self, F_cmd: np.ndarray) -> np.ndarray:
-        """Standard deviation of the noise on each thruster in N.
-
-        Parameters
-        ----------
-        F_cmd : (m,) array
-            Commanded thruster forces in N.
-
-        Returns
-        -------
-        (m,) ndarray
-            ``sqrt(mean(F_cmd^2) / SNR)`` on every thruster (pooled) or ``|F_cmd| / sqrt(SNR)``
-            (per thruster), in N.
-        """
-        F_cmd = np.asarray(F_cmd, dtype=float)
-        power = F_cmd**2 if self.power == "per-thruster" else np.full(F_cmd.shape, np.mean(F_cmd**2))
-        return np.sqrt(power / self.snr_linear)
-
-    def apply(self, F_cmd: np.ndarray, rng: np.random.Generator, z: np.ndarray | None = None) -> np.ndarray:
-        """Applied forces ``sat(F_cmd + sigma(F_cmd) z)`` with ``z ~ N(0, I)``.
-
-        Parameters
-        ----------
-        F_cmd : (m,) array
-            Commanded thruster forces in N.
-        rng : numpy.random.Generator
-            Source of the noise (drawn from when ``z`` is not given).
-        z : (m,) array, optional
-            A unit-variance draw to use instead of a fresh one (a held draw).
-
-        Returns
-        -------
-        (m,) ndarray
-            Applied forces in N, within ``[-saturation, saturation]``.
-        """
-        if z is None:
-            z = rng.standard_normal(np.shape(F_cmd))
-        return np.clip(F_cmd + self.sigma(F_cmd) * z, -self.saturation, self.saturation)
-
-    def process(self, rng: np.random.Generator) -> Callable[[np.ndarray], np.ndarray]:
-        """The noise of one run: a function from the command to the applied forces, step by step.
-
-        A fresh unit draw every :attr:`hold` calls (with ``hold = 1`` the same draws as calling
-        :meth:`apply` at every step).
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            Source of the noise (seeded per run).
-
-        Returns
-        -------
-        callable
-            ``F_applied = f(F_cmd)``, forces in N.
-        """
-        state: dict[str, Any] = {"k": 0, "z": None}
-
-        def step(F_cmd: np.ndarray) -> np.ndarray:
-            if state["k"] % self.hold == 0:
-                state["z"] = rng.standard_normal(np.shape(F_cmd))
-            state["k"] += 1
-            return self.apply(F_cmd, rng, state["z"])
-
-        return step
 
 
 @dataclass
@@ -459,7 +304,67 @@ class Controller(Protocol):
         ...
 
 
-class NodeMPCController:
+class WarmStartedController:
+    """What the closed loop's NMPC controllers share: the warm start carried from step to step,
+    a solve that raises counted as a failed solve, and the fallback to the last good plan.
+
+    A subclass provides :attr:`mission`, :attr:`solver` (the NMPC whose ``fallback`` shifts the
+    plan) and :attr:`warm`, and wraps its solve in :meth:`solved`.
+
+    Attributes
+    ----------
+    mission : Mission
+        The mission of the run.
+    solver : NodeMPC
+        The NMPC (or one built on it, like the baseline's tracking NMPC).
+    warm : WarmStart or None
+        The NMPC's warm start (``None`` at the start of a run).
+    """
+
+    mission: Mission
+    solver: NodeMPC
+    warm: WarmStart | None
+
+    def solved(self, x: np.ndarray, solve: Callable[[WarmStart | None], MPCResult]) -> MPCResult:
+        """The result of ``solve(warm)``, a failed result if it raises; its warm start is kept.
+
+        Parameters
+        ----------
+        x : (6,) ndarray
+            Measured state (m, m, rad, m/s, m/s, rad/s).
+        solve : callable
+            ``solve(warm) -> MPCResult``, one NMPC solve from the current warm start.
+
+        Returns
+        -------
+        MPCResult
+        """
+        try:
+            res = solve(self.warm)
+        except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
+            res = failed_result(self.mission, x, exc)
+        if res.warm is not None:
+            self.warm = res.warm
+        return res
+
+    def fallback(self, x: np.ndarray) -> np.ndarray:
+        """The next input of the last good plan (see :meth:`~mpcgraph_lib.mpc.NodeMPC.fallback`).
+
+        Parameters
+        ----------
+        x : (6,) ndarray
+            Measured state (m, m, rad, m/s, m/s, rad/s).
+
+        Returns
+        -------
+        (m,) ndarray
+            Thruster forces in N.
+        """
+        F, self.warm = self.solver.fallback(x, self.warm)
+        return F
+
+
+class NodeMPCController(WarmStartedController):
     """The MPC-Graph controller of a run: the NMPC of the active node, warm-started along the run.
 
     Parameters
@@ -475,6 +380,7 @@ class NodeMPCController:
 
     def __init__(self, mission: Mission) -> None:
         self.mission = mission
+        self.solver = mission.mpc
         self.warm: WarmStart | None = None
 
     def control(self, x: np.ndarray, node: int) -> MPCResult:
@@ -491,37 +397,11 @@ class NodeMPCController:
         -------
         MPCResult
         """
-        pol, mpc = self.mission.policy, self.mission.mpc
-        try:
-            res = mpc.solve(
-                x,
-                pol.rects[node],
-                pol.ref[node],
-                float(pol.heading[node]),
-                goal_node=node == pol.goal_id,
-                warm=self.warm,
-            )
-        except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
-            res = failed_result(self.mission, x, exc)
-        if res.warm is not None:
-            self.warm = res.warm
-        return res
-
-    def fallback(self, x: np.ndarray) -> np.ndarray:
-        """The next input of the last good plan (see :meth:`NodeMPC.fallback`).
-
-        Parameters
-        ----------
-        x : (6,) ndarray
-            Measured state (m, m, rad, m/s, m/s, rad/s).
-
-        Returns
-        -------
-        (m,) ndarray
-            Thruster forces in N.
-        """
-        F, self.warm = self.mission.mpc.fallback(x, self.warm)
-        return F
+        pol = self.mission.policy
+        rect, ref, heading = pol.rects[node], pol.ref[node], float(pol.heading[node])
+        return self.solved(
+            x, lambda warm: self.solver.solve(x, rect, ref, heading, goal_node=node == pol.goal_id, warm=warm)
+        )
 
 
 @dataclass

@@ -34,6 +34,7 @@ import numpy as np
 from .errors import ConfigError, MpcGraphError
 from .mpc import MPCResult, NodeMPC, WarmStart
 from .ocp import MPCConfig, NodeOCP, transcribe_tracking
+from .simulate import WarmStartedController
 from .terminal import TerminalIngredients
 from .trajectory import Trajectory, TrajectoryConfig, plan_trajectory
 from .vessels import Vessel
@@ -163,7 +164,7 @@ def prepare_baseline(mission: Mission, config: TrajectoryConfig | None = None) -
 
 
 @dataclass
-class TrackingController:
+class TrackingController(WarmStartedController):
     """The baseline's controller of one run (the closed loop's controller seam).
 
     Parameters
@@ -243,8 +244,6 @@ class TrackingController:
         -------
         MPCResult
         """
-        from .simulate import failed_result
-
         mission, cfg = self.baseline.mission, self.baseline.config
         dt, N = mission.scenario.mpc.dt, mission.scenario.mpc.horizon
         t = self._k * dt
@@ -256,29 +255,17 @@ class TrackingController:
             err = 0.0
         self.tracking_error.append(err)
         refs = self.trajectory.reference(t - self.t_plan + dt * np.arange(N + 1))
-        try:
-            res = self.baseline.mpc.track(x, refs, self.warm, replanned)
-        except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
-            res = failed_result(mission, x, exc)
-        if res.warm is not None:
-            self.warm = res.warm
-        return res
+        return self.solved(x, lambda warm: self.baseline.mpc.track(x, refs, warm, replanned))
 
-    def fallback(self, x: np.ndarray) -> np.ndarray:
-        """The next input of the last good plan (see :meth:`~mpcgraph_lib.mpc.NodeMPC.fallback`).
+    @property
+    def mission(self) -> Mission:
+        """The baseline's mission."""
+        return self.baseline.mission
 
-        Parameters
-        ----------
-        x : (6,) ndarray
-            Measured state (m, m, rad, m/s, m/s, rad/s).
-
-        Returns
-        -------
-        (m,) ndarray
-            Thruster forces in N.
-        """
-        F, self.warm = self.baseline.mpc.fallback(x, self.warm)
-        return F
+    @property
+    def solver(self) -> TrackingMPC:
+        """The baseline's tracking NMPC."""
+        return self.baseline.mpc
 
 
 def check_method(method: str) -> str:

@@ -29,6 +29,7 @@ PUBLIC_MODULES = [
     "riccati",
     "study",
     "simulate",
+    "noise",
     "scenarios",
     "outputs",
     "files",
