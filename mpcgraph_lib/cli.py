@@ -280,8 +280,9 @@ def _method(method: str) -> str:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .files import prepare_out_dir
+    from .noise import ActuatorNoise
     from .outputs import write_run
-    from .simulate import ActuatorNoise, prepare
+    from .simulate import prepare
     from .tracking import check_method, prepare_baseline, run_method
 
     method = _method(args.method)

@@ -190,7 +190,8 @@ def run_one_seed(
         The ``results.csv`` row (keys :data:`COLUMNS`) and ``"path"``: the decimated positions
         (k, 2) in m as a float32 array.
     """
-    from .simulate import ActuatorNoise, prepare
+    from .noise import ActuatorNoise
+    from .simulate import prepare
     from .tracking import check_method, prepare_baseline, run_method
 
     key = repr(scenario)
@@ -505,7 +506,7 @@ def _check_settings(cfg: StudyConfig, runs: int, workers: int | None) -> range:
             arguments=("seed_base",),
         )
     from .maps import load_map
-    from .simulate import ActuatorNoise
+    from .noise import ActuatorNoise
     from .vessels import load_vessel
 
     ActuatorNoise.for_scenario(cfg.scenario, cfg.snr, cfg.snr_db)

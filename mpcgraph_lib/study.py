@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from . import montecarlo
-from .simulate import OUTCOMES, ActuatorNoise, Mission, Run, run_mission
+from .noise import ActuatorNoise
+from .simulate import OUTCOMES, Mission, Run, run_mission
 
 __all__ = ["StudyAnalysis", "NoiseStatistics", "analyse_study", "settings_table", "noise_samples", "noise_statistics"]
 

@@ -27,20 +27,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .errors import ConfigError, MpcGraphError
 from .mpc import MPCResult, NodeMPC, WarmStart
 from .ocp import MPCConfig, NodeOCP, transcribe_tracking
-from .simulate import WarmStartedController
+from .simulate import Mission, Run, WarmStartedController, run_mission
 from .terminal import TerminalIngredients
 from .trajectory import Trajectory, TrajectoryConfig, plan_trajectory
 from .vessels import Vessel
-
-if TYPE_CHECKING:
-    from .simulate import Mission, Run
 
 __all__ = [
     "METHODS",
@@ -308,8 +305,6 @@ def run_method(
     controller : TrackingController or None
         The baseline's controller (plans, tracking errors); ``None`` for MPC-Graph.
     """
-    from .simulate import run_mission
-
     if check_method(method) == "mpc-graph":
         return run_mission(mission, **kwargs), None
     ctl = TrackingController(baseline if baseline is not None else prepare_baseline(mission))
