@@ -415,16 +415,9 @@ class NodeMPC:
 
         Parameters
         ----------
-        x : (6,) array
-            Measured state ``[x, y, psi, u, v, r]`` (m, m, rad, m/s, m/s, rad/s).
-        rect : (4,) array
-            Current node ``[xmin, ymin, xmax, ymax]`` in m.
-        ref : (2,) array
-            Target-frame origin in m.
-        heading : float
-            Target-frame heading ``psi_t`` in rad (unwrapped here to the nearest copy of ``psi``).
-        goal_node : bool, optional
-            Impose the terminal region (when the configuration has one).
+        x, rect, ref, heading, goal_node : as in :meth:`parameters`
+            Measured state (m, m, rad, m/s, m/s, rad/s), current node (m), target-frame origin
+            (m) and heading (rad), and whether it is the goal node.
         warm : WarmStart, optional
             The previous result's :attr:`MPCResult.warm`; ``None`` at the start of a run (cold
             start from the coasting response).

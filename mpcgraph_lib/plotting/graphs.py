@@ -28,6 +28,7 @@ from .style import (
     PARENT_FACE,
     REF_PINK,
     ROUTE_EDGE,
+    translucent,
 )
 
 __all__ = [
@@ -446,10 +447,10 @@ def fig_graph(
     """
     fig, ax = map_figure(ax, m)
     draw_map(ax, m)
-    draw_rects(ax, graph.rects, facecolor=(0.12, 0.37, 0.66, 0.10), edgecolor=NODE_EDGE, linewidth=0.6)
-    if title is None:
-        title = f"{graph.n_nodes} nodes generated ({len(graph.edges)} overlap edges)"
-    panel_title(ax, panel, title)
+    draw_rects(ax, graph.rects, facecolor=translucent(NODE_EDGE, 0.10), edgecolor=NODE_EDGE, linewidth=0.6)
+    panel_title(
+        ax, panel, f"{graph.n_nodes} nodes generated ({len(graph.edges)} overlap edges)" if title is None else title
+    )
     return fig
 
 
@@ -501,9 +502,7 @@ def fig_route(
     draw_start_goal(ax, policy.start, policy.goal, goal_label=goal, start_label="start")
     route_legend(ax, 0.6)
     outside_legend(ax)
-    if title is None:
-        title = f"route of {len(policy.route)} nodes (goal square included)"
-    panel_title(ax, panel, title)
+    panel_title(ax, panel, f"route of {len(policy.route)} nodes (goal square included)" if title is None else title)
     return fig
 
 

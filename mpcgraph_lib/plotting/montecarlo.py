@@ -146,9 +146,7 @@ def fig_mc_trajectories(
     if not failed:
         ax.plot([], [], linestyle="none", label="failed runs: none")
     _context_legend(ax, mission)
-    if title is None:
-        title = f"{len(ok)} of {len(results)} runs reach the goal"
-    panel_title(ax, panel, title)
+    panel_title(ax, panel, f"{len(ok)} of {len(results)} runs reach the goal" if title is None else title)
     return fig
 
 
@@ -221,9 +219,11 @@ def fig_noisy_vs_nominal(
 
         where = f"largest distance {dmax:.2f} m, at t = {float(noisy.t[k]):.1f} s (x, y in m)"
         add_inset(ax, pair.mean(axis=0), hw, draw_inset, where)
-    if title is None:
-        title = f"noisy vs noise-free run (largest distance between the paths {dmax:.2f} m)"
-    panel_title(ax, panel, title)
+    panel_title(
+        ax,
+        panel,
+        f"noisy vs noise-free run (largest distance between the paths {dmax:.2f} m)" if title is None else title,
+    )
     return fig
 
 

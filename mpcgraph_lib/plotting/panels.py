@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.patches import Rectangle
 
 from .maps import draw_rects
-from .style import ARROW_RED, GOAL_SQUARE_FACE, ROUTE_EDGE, route_face
+from .style import ARROW_RED, GOAL_SQUARE_FACE, ROUTE_EDGE, ROUTE_FACE, translucent
 
 __all__ = [
     "draw_route",
@@ -62,7 +62,11 @@ def draw_route(
         draw_rects(ax, graph_rects, facecolor="none", edgecolor="0.8", linewidth=0.4 * lw_scale, zorder=1.5)
     body = [i for i in policy.route if i != policy.goal_id]
     draw_rects(
-        ax, policy.rects[body], facecolor=route_face(route_alpha), edgecolor=ROUTE_EDGE, linewidth=0.8 * lw_scale
+        ax,
+        policy.rects[body],
+        facecolor=translucent(ROUTE_FACE, route_alpha),
+        edgecolor=ROUTE_EDGE,
+        linewidth=0.8 * lw_scale,
     )
     draw_rects(ax, policy.rects[policy.goal_id], facecolor=goal_face, edgecolor="k", linewidth=1.2 * lw_scale, zorder=4)
 
@@ -77,7 +81,9 @@ def route_legend(ax: Axes, alpha: float = 0.5) -> None:
     alpha : float, optional
         Opacity of the swatch's fill (stronger than the fill itself, so it reads at legend size).
     """
-    ax.plot([], [], "s", color=route_face(alpha), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes")
+    ax.plot(
+        [], [], "s", color=translucent(ROUTE_FACE, alpha), mec=ROUTE_EDGE, ms=8, linestyle="none", label="route nodes"
+    )
 
 
 def draw_targets(ax: Axes, policy: Any, color: str, length: float, *, ms: float = 4.5, zorder: float = 6) -> None:

@@ -35,7 +35,7 @@ __all__ = [
     "PARENT_FACE",
     "CHILD_FACE",
     "DIRECTION2_PURPLE",
-    "route_face",
+    "translucent",
     "savefig",
 ]
 
@@ -73,11 +73,13 @@ CHILD_FACE = "#fde5cf"
 DIRECTION2_PURPLE = "#6a3d9a"
 
 
-def route_face(alpha: float) -> tuple[float, float, float, float]:
-    """:data:`ROUTE_FACE` as an RGBA tuple with the given opacity (route rectangles and their legend swatch).
+def translucent(color: str, alpha: float) -> tuple[float, float, float, float]:
+    """A colour of this module as an RGBA tuple with the given opacity (fills, legend swatches).
 
     Parameters
     ----------
+    color : str
+        A matplotlib colour, e.g. :data:`ROUTE_FACE`.
     alpha : float
         Opacity in [0, 1].
 
@@ -86,7 +88,7 @@ def route_face(alpha: float) -> tuple[float, float, float, float]:
     tuple of float
         ``(r, g, b, alpha)``, each in [0, 1].
     """
-    return to_rgba(ROUTE_FACE, alpha)
+    return to_rgba(color, alpha)
 
 
 def savefig(fig: Figure, folder: str | Path, name: str, dpi: int = 150) -> Path:
