@@ -12,15 +12,13 @@ same arguments reads the file, drops any incomplete line, and runs only the miss
 the study completes, ``results.csv`` is rewritten sorted by seed and ``summary.json`` (success
 rate with its 95 % Wilson interval, failure reasons, wall time, workers) is written, both
 atomically.  The decimated path of every run is kept in ``trajectories/seed_NNNNNN.npy``
-(positions in m) for the trajectory figures.
+(positions in m) for the trajectory figures.  The folder's files, the lock and the resume
+are :mod:`~mpcgraph_lib.studyfolder`'s.
 """
 
 from __future__ import annotations
 
-import csv
-import fcntl
 import hashlib
-import io
 import itertools
 import json
 import math
@@ -31,19 +29,20 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Generator, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .errors import ConfigError
-from .files import prepare_out_dir, write_all, write_json_atomic, write_npy_atomic, write_text_atomic
+from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
 from .scenarios import Scenario
+from .studyfolder import COLUMNS, ResultsAppender, StudyFolder, StudyLock, read_results
 
 __all__ = [
     "COLUMNS",
@@ -57,22 +56,6 @@ __all__ = [
     "read_results",
     "run_one_seed",
 ]
-
-#: Columns of ``results.csv`` (the design's contract first, then extra diagnostics).
-COLUMNS = (
-    "seed",
-    "success",
-    "reason",
-    "sim_time_s",
-    "steps",
-    "recoveries",
-    "solve_ms_median",
-    "outside_steps",
-    "mpc_failures",
-    "slack_steps",
-    "max_abs_applied_N",
-    "effort_N2s",
-)
 
 #: Keep every k-th position of a run's path in ``trajectories/``.
 TRAJECTORY_STRIDE = 5
@@ -224,90 +207,7 @@ def run_one_seed(
 
 
 # ---------------------------------------------------------------------------------------
-# results file
-
-
-def _format_row(row: dict[str, Any]) -> str:
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow([row[c] for c in COLUMNS])
-    return buf.getvalue()
-
-
-#: Converters of the ``results.csv`` columns, in :data:`COLUMNS` order.
-_TYPES: tuple[Callable[[str], Any], ...] = (int, int, str, float, int, int, float, int, int, int, float, float)
-
-
-def _parse_line(line: str) -> dict[str, Any] | None:
-    """The row of one ``results.csv`` line, or ``None`` when the line is not a complete row."""
-    try:
-        [rec] = list(csv.reader([line], strict=True))
-    except (csv.Error, ValueError):
-        return None
-    if len(rec) != len(COLUMNS):
-        return None
-    try:
-        row = {c: conv(v) for c, conv, v in zip(COLUMNS, _TYPES, rec, strict=True)}
-    except ValueError:
-        return None
-    if row["seed"] < 0 or row["success"] not in (0, 1) or not row["reason"].isidentifier():
-        return None
-    return row
-
-
-def read_results(path: str | Path) -> list[dict[str, Any]]:
-    """Read the complete, well-formed rows of a ``results.csv``, line by line.
-
-    Each line is parsed on its own, so a malformed line (a torn write, a stray quote) costs
-    only itself; a line without its newline at the end of the file is a torn write and is
-    dropped.  When a seed occurs more than once, its first complete row is kept (later ones
-    cannot replace a genuine result).  Linear in the file's size.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-
-    Returns
-    -------
-    list of dict
-        One dict per run with the :data:`COLUMNS` as keys (numbers converted), by seed.
-    """
-    path = Path(path)
-    if not path.exists():
-        return []
-    rows: dict[int, dict[str, Any]] = {}
-    with open(path, encoding="utf-8", errors="replace", newline="") as fh:
-        for line in fh:
-            if not line.endswith("\n"):
-                break  # torn last line
-            row = _parse_line(line[:-1].removesuffix("\r"))
-            if row is not None and row["seed"] not in rows:
-                rows[row["seed"]] = row
-    return [rows[s] for s in sorted(rows)]
-
-
-def _rewrite(path: Path, rows: Iterable[dict[str, Any]]) -> None:
-    write_text_atomic(
-        path, ",".join(COLUMNS) + "\n" + "".join(_format_row(r) for r in sorted(rows, key=lambda r: r["seed"]))
-    )
-
-
-class _Appender:
-    """Appends complete lines to results.csv: every byte written (or an error), then synced."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
-
-    def add(self, row: dict[str, Any]) -> None:
-        write_all(self.fd, _format_row(row).encode("utf-8"), self.path)
-        os.fsync(self.fd)
-
-    def close(self) -> None:
-        os.close(self.fd)
-
-
-def _trajectory_file(traj_dir: Path, seed: int) -> Path:
-    return traj_dir / f"seed_{seed:06d}.npy"
+# progress
 
 
 class _Progress:
@@ -335,7 +235,7 @@ class _Progress:
 
 
 # ---------------------------------------------------------------------------------------
-# the study folder: lock, settings, resume
+# stopping a study
 
 
 class StudyInterrupted(KeyboardInterrupt):
@@ -368,129 +268,6 @@ def _signals_stop_the_study() -> Generator[None, None, None]:
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
-
-
-class _StudyLock:
-    """An exclusive ``flock`` on ``out/.study.lock``, naming the holder's pid, held for the study's life.
-
-    The lock file is removed on release (while still locked); a process that opened it just
-    before checks, once it holds the lock, that the file is still the one in the folder.
-    """
-
-    NAME = ".study.lock"
-
-    def __init__(self, out: Path) -> None:
-        self.path = out / self.NAME
-        while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
-                os.close(fd)
-                raise ConfigError(
-                    f"out {str(out)!r} is in use by a running study (pid {holder}); wait for it to end "
-                    "or choose another folder",
-                    arguments=("out",),
-                ) from None
-            try:
-                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)  # the holder removed the file after we opened it: take the new one
-        self.fd = fd
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
-
-    def release(self) -> None:
-        self.path.unlink(missing_ok=True)
-        os.close(self.fd)
-
-
-@dataclass
-class _Folder:
-    """The study's files, and which of them this invocation created (removed if it fails early)."""
-
-    out: Path
-    created_out: bool
-    created: list[Path] = field(default_factory=list)
-
-    @property
-    def study(self) -> Path:
-        return self.out / "study.json"
-
-    @property
-    def results(self) -> Path:
-        return self.out / "results.csv"
-
-    @property
-    def summary(self) -> Path:
-        return self.out / "summary.json"
-
-    @property
-    def trajectories(self) -> Path:
-        return self.out / "trajectories"
-
-    def remove_created(self) -> None:
-        """Remove what this invocation created (nothing finished, so nothing of value is lost)."""
-        for p in reversed(self.created):
-            if p.is_dir():
-                for q in p.glob(".*.tmp"):
-                    q.unlink(missing_ok=True)
-                try:
-                    p.rmdir()
-                except OSError:
-                    pass  # not empty: it holds something we did not create
-            else:
-                p.unlink(missing_ok=True)
-        if self.created_out:
-            try:
-                self.out.rmdir()
-            except OSError:
-                pass
-
-
-def _check_study_settings(folder: _Folder, cfg: StudyConfig, force: bool) -> None:
-    """Refuse (or, with ``force``, discard) a study of other settings in the folder; write ``study.json``."""
-    ident = cfg.identity()
-    if folder.study.exists():
-        try:
-            old = json.loads(folder.study.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            old = None
-        if old != ident:
-            if not force:
-                raise ConfigError(
-                    f"out {str(folder.out)!r} holds a study with other settings; set force to discard it",
-                    arguments=("out", "force"),
-                )
-            for p in (folder.results, folder.summary, *folder.trajectories.glob("seed_*.npy")):
-                p.unlink(missing_ok=True)
-    else:
-        folder.created.append(folder.study)
-    write_json_atomic(folder.study, ident)
-    if not folder.trajectories.exists():
-        folder.trajectories.mkdir()
-        folder.created.append(folder.trajectories)
-
-
-def _resume(folder: _Folder, seeds: range, force: bool) -> dict[int, dict[str, Any]]:
-    """The finished rows of the study's seeds; ``results.csv`` rewritten without torn or foreign lines."""
-    if not folder.results.exists():
-        folder.created.append(folder.results)
-    previous = read_results(folder.results)
-    beyond = sum(1 for r in previous if r["seed"] not in seeds)
-    if beyond and not force:
-        raise ConfigError(
-            f"out {str(folder.out)!r} holds {beyond} finished runs outside seeds "
-            f"{seeds[0]}..{seeds[-1]} (runs = {len(seeds)} is smaller than the study?); set force to drop them",
-            arguments=("out", "force"),
-        )
-    done = {r["seed"]: r for r in previous if r["seed"] in seeds}
-    _rewrite(folder.results, done.values())  # drop torn lines before appending
-    return done
 
 
 def _check_settings(cfg: StudyConfig, runs: int, workers: int | None) -> range:
@@ -701,17 +478,17 @@ def run_many(
     created_out = not Path(out).exists()
     try:
         out = prepare_out_dir(out, "summary.json", resume=True)
-        lock = _StudyLock(out)
+        lock = StudyLock(out)
     except BaseException:
         if client is not None:
             client.close()
         raise
-    folder = _Folder(out, created_out)
+    folder = StudyFolder(out, created_out)
     finished = False
     try:
         with _signals_stop_the_study():
-            _check_study_settings(folder, cfg, force)
-            done = _resume(folder, seeds, force)
+            folder.check_settings(cfg.identity(), force)
+            done = folder.resume(seeds, force)
             n_before = len(done)
             wall, n_workers, notes = _run_missing(folder, cfg, seeds, done, workers, client, progress)
             client = None  # closed by the executor
@@ -721,19 +498,15 @@ def run_many(
     finally:
         if client is not None:
             client.close()
-        if not finished and not _has_results(folder):
+        if not finished and not folder.has_results():
             folder.remove_created()
         lock.release()
         if not finished and folder.created_out and not any(folder.out.iterdir()):
             folder.out.rmdir()
 
 
-def _has_results(folder: _Folder) -> bool:
-    return folder.results.exists() and folder.results.stat().st_size > len(",".join(COLUMNS)) + 1
-
-
 def _run_missing(
-    folder: _Folder,
+    folder: StudyFolder,
     cfg: StudyConfig,
     seeds: range,
     done: dict[int, dict[str, Any]],
@@ -764,12 +537,12 @@ def _run_missing(
     source = (
         _dask_results(todo, cfg, client, info) if client is not None else _local_results(todo, cfg, n_workers, note)
     )
-    app = _Appender(folder.results)
+    app = ResultsAppender(folder.results)
     try:
         for row in source:
             if row["seed"] in done:
                 continue
-            write_npy_atomic(_trajectory_file(folder.trajectories, row["seed"]), row.pop("path"))
+            write_npy_atomic(folder.trajectory_file(row["seed"]), row.pop("path"))
             app.add(row)
             done[row["seed"]] = row
             bar.update(bool(row["success"]))
@@ -780,7 +553,7 @@ def _run_missing(
 
 
 def _finish(
-    folder: _Folder,
+    folder: StudyFolder,
     cfg: StudyConfig,
     seeds: range,
     done: dict[int, dict[str, Any]],
@@ -792,7 +565,7 @@ def _finish(
 ) -> dict[str, Any]:
     """Rewrite ``results.csv`` sorted and write ``summary.json`` (adding up resumed invocations)."""
     rows = [done[s] for s in seeds]
-    _rewrite(folder.results, rows)
+    folder.write_results(rows)
     # a resumed study adds up the wall time of its invocations; one that had nothing left to
     # run keeps the worker count of the invocation that did the work
     prev: dict[str, Any] = {}

@@ -30,6 +30,7 @@ PUBLIC_MODULES = [
     "study",
     "simulate",
     "noise",
+    "studyfolder",
     "scenarios",
     "outputs",
     "files",

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from processes import proc_stats
 
-from mpcgraph_lib import montecarlo, scenarios, simulate
+from mpcgraph_lib import montecarlo, scenarios, simulate, studyfolder
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many
 from mpcgraph_lib.mpc import MPCResult
 
@@ -85,13 +85,13 @@ def append_log(monkeypatch):
     """The text of ``results.csv`` just before each rewrite: the last one is everything the study
     appended as runs finished (before the final sorted rewrite could hide a duplicate)."""
     seen: list[str] = []
-    real = montecarlo._rewrite
+    real = studyfolder.rewrite_results
 
     def spy(path, rows):
         seen.append(Path(path).read_text() if Path(path).exists() else "")
         return real(path, rows)
 
-    monkeypatch.setattr(montecarlo, "_rewrite", spy)
+    monkeypatch.setattr(studyfolder, "rewrite_results", spy)
     return seen
 
 
@@ -460,7 +460,7 @@ def test_second_study_in_the_folder_is_refused_and_sigterm_stops_the_first(tmp_p
     wait_for(lambda: not group_alive(first.pid), 10, "the workers and the resource tracker to end")
     got = read_results(out / "results.csv")
     assert rows_before_term <= len(got) < long  # every finished row kept
-    assert not (out / montecarlo._StudyLock.NAME).exists()
+    assert not (out / studyfolder.StudyLock.NAME).exists()
     assert not list(out.rglob("*.tmp"))
 
 

@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 from processes import proc_stats
 from scipy.stats import norm
 
-from mpcgraph_lib import montecarlo, scenarios
+from mpcgraph_lib import montecarlo, scenarios, studyfolder
 from mpcgraph_lib.cli import main
 from mpcgraph_lib.errors import ConfigError
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many, summarize, wilson_interval
@@ -409,7 +409,7 @@ def test_wilson_interval_rejects_impossible_counts(k, n):
 def test_read_results_keeps_only_complete_rows(tmp_path):
     f = tmp_path / "results.csv"
     good = [
-        montecarlo._format_row(
+        studyfolder.format_row(
             {
                 "seed": s,
                 "success": s % 2,

@@ -27,7 +27,6 @@ PRIVATE_USES: dict[tuple[str, str, str], str] = {}
 #: Modules still over the limit, with the reason.
 LONG_MODULES: dict[str, str] = {
     "mpcgraph_lib.graph": "node generation, repair and the typed results in one module (graph owner)",
-    "mpcgraph_lib.montecarlo": "study running, files, locking and summary in one module (Monte Carlo owner)",
 }
 
 
