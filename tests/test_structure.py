@@ -153,3 +153,21 @@ def test_function_size():
                 if n > MAX_FUNCTION_LOC:
                     long[f"{name}.{node.name}"] = n
     assert set(long) == set(LONG_FUNCTIONS), {k: long.get(k) for k in set(long) ^ set(LONG_FUNCTIONS)}
+
+
+def test_public_api_is_reexported_lazily():
+    """``mpcgraph_lib.prepare`` and friends are the topic modules' objects, and importing the
+    package alone loads none of them (numpy, CasADi stay unloaded until a name is used)."""
+    import importlib
+    import subprocess
+    import sys
+
+    for name in mpcgraph_lib.__all__:
+        if name == "__version__":
+            continue
+        obj = getattr(mpcgraph_lib, name)
+        assert obj.__module__.startswith("mpcgraph_lib."), name
+        assert getattr(importlib.import_module(obj.__module__), name) is obj, name
+    probe = "import sys, mpcgraph_lib; print(sorted(m for m in ('numpy', 'casadi', 'mpcgraph_lib.simulate') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out
