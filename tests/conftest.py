@@ -1,4 +1,7 @@
-"""Shared fixtures of the test suite: built-in maps, graphs and vessels (GeoJSON helpers: mapdocs.py).
+"""Shared fixtures of the test suite: built-in maps, graphs and vessels.
+
+Fixtures only: plain helpers live in modules the tests import (cases.py: the maps, vessels
+and seeds covered; mapdocs.py: GeoJSON documents; cli_checks.py, processes.py).
 
 Everything expensive (loading Pearl Harbor, sampling graphs) is built once per session;
 the fixtures hand out the same objects, which the tests treat as read-only.
@@ -26,10 +29,6 @@ settings.register_profile(
 )
 settings.register_profile("thorough", deadline=None, max_examples=1000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "mpcgraph"))
-
-BUILTIN_MAPS = ("four-obstacles", "pearl-harbor")
-BUILTIN_VESSELS = ("fully-actuated", "differential")
-GRAPH_SEEDS = (0, 3)
 
 
 @pytest.fixture(scope="session")

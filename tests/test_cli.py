@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from cases import BUILTIN_MAPS, BUILTIN_VESSELS
 from cli_checks import assert_user_error, run
-from conftest import BUILTIN_MAPS, BUILTIN_VESSELS
 from mapdocs import collection, feature, ring, two_basins, write_json
 
 from mpcgraph_lib import graph, maps, vessels

@@ -10,7 +10,7 @@ from itertools import combinations
 import numpy as np
 import pytest
 import shapely
-from conftest import BUILTIN_MAPS, GRAPH_SEEDS
+from cases import BUILTIN_MAPS, GRAPH_SEEDS
 from hypothesis import given
 from hypothesis import strategies as st
 from mapdocs import collection, feature, ring, two_basins

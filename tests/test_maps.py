@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 import shapely
-from conftest import BUILTIN_MAPS
+from cases import BUILTIN_MAPS
 from hypothesis import given
 from hypothesis import strategies as st
 from mapdocs import collection, feature, ring, two_basins, write_json

@@ -8,7 +8,7 @@ import networkx as nx
 import numpy as np
 import pytest
 import shapely
-from conftest import GRAPH_SEEDS
+from cases import GRAPH_SEEDS
 from mapdocs import two_basins
 
 from mpcgraph_lib import graph, maps, policy
