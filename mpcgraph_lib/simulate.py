@@ -44,6 +44,7 @@ __all__ = [
     "run_mission",
     "violations",
     "closed_loop_cost",
+    "path_deviation",
     "failed_result",
     "WarmStartedController",
     "OUTCOMES",
@@ -654,3 +655,26 @@ def closed_loop_cost(run: Run, mission: Mission) -> float:
     e = error_state(run.X[k], ref, h, wrap=True)
     F = run.F_cmd[k]
     return float(sc.mpc.dt * (np.sum(e * e * Qd) + np.sum(F * F * Rd)))
+
+
+def path_deviation(path: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of every position of a path to the nearest position of a reference path.
+
+    Parameters
+    ----------
+    path : (k, 2) array
+        Positions ``[x, y]`` in m (e.g. a noisy run's ``X[:, :2]``).
+    reference : (j, 2) array
+        Positions in m (e.g. the noise-free run's), at least one.
+
+    Returns
+    -------
+    distance : (k,) ndarray
+        In m.
+    nearest : (k,) int ndarray
+        Index into ``reference`` of the nearest position.
+    """
+    from scipy.spatial import cKDTree
+
+    distance, nearest = cKDTree(np.asarray(reference, dtype=float)).query(np.asarray(path, dtype=float))
+    return np.asarray(distance, dtype=float), np.asarray(nearest, dtype=np.int64)

@@ -52,6 +52,7 @@ __all__ = [
     "is_controllable",
     "ca_condition",
     "condition_along_rays",
+    "decay_and_cost",
     "ellipsoid_points",
     "on_level",
 ]
@@ -343,6 +344,37 @@ def condition_along_rays(vessel: Vessel, ti: TerminalIngredients, directions: np
     return np.array(
         [ca_condition(vessel, ti.K, A_K, ti.P, float(ti.kappa), math.sqrt(c) * directions) / c for c in levels]
     )
+
+
+def decay_and_cost(
+    t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: TerminalIngredients
+) -> tuple[np.ndarray, np.ndarray]:
+    """``x~^T P x~`` along trajectories, and the stage cost they accumulate (the two sides of eq. 12).
+
+    Parameters
+    ----------
+    t : (n,) ndarray
+        Times in s (uniform or not).
+    X : (k, n, 6) ndarray
+        ``k`` trajectories of the error state ``[x_e, y_e, psi_e, u, v, r]`` (m, m, rad, m/s,
+        m/s, rad/s).
+    F : (k, n, m) ndarray
+        The forces along them in N.
+    ti : TerminalIngredients
+        ``P``, ``Q``, ``R``.
+
+    Returns
+    -------
+    V : (k, n) ndarray
+        ``x~^T P x~`` at every time.
+    J : (k,) ndarray
+        ``int (x~^T Q x~ + F^T R F) dt`` over ``[t_0, t_end]`` (trapezoid rule); eq. (12) bounds
+        it by ``V[:, 0]``.
+    """
+    V = np.einsum("knj,jl,knl->kn", X, ti.P, X)
+    stage = np.einsum("knj,jl,knl->kn", X, ti.Q, X) + np.einsum("knj,jl,knl->kn", F, ti.R, F)
+    J = np.sum(0.5 * (stage[:, 1:] + stage[:, :-1]) * np.diff(t)[None, :], axis=1)
+    return V, J
 
 
 def _worst_on_shell(gap: Any, P: np.ndarray, level: float, starts: np.ndarray) -> np.ndarray:

@@ -84,3 +84,13 @@ def test_each_funnel_reaches_the_next_node():
             run = simulate.run_mission(mission, x0=x0, until_node=nxt, t_max=30.0, record_predictions=False)
             assert run.success, f"node {node} -> {nxt} from {x0[:3]}: {run.reason}"
             assert simulate.violations(run, mission)["rect"] == 0
+
+
+def test_path_deviation_is_the_distance_to_the_nearest_reference_point():
+    rng = np.random.default_rng(5)
+    path, reference = rng.uniform(0, 40, (200, 2)), rng.uniform(0, 40, (150, 2))
+    dist, nearest = simulate.path_deviation(path, reference)
+    brute = np.linalg.norm(path[:, None, :] - reference[None, :, :], axis=2)
+    np.testing.assert_allclose(dist, brute.min(axis=1), rtol=1e-12)
+    np.testing.assert_allclose(brute[np.arange(len(path)), nearest], dist, rtol=1e-12)
+    assert np.all(simulate.path_deviation(reference, reference)[0] == 0.0)

@@ -211,3 +211,15 @@ def test_to_dict_has_the_design_fields(ti):
     import json
 
     json.dumps(doc, allow_nan=False)
+
+
+def test_decay_and_cost_of_a_held_state(ti, full):
+    """At a held state the cost accumulates linearly, on a non-uniform time grid too."""
+    x = terminal.ellipsoid_points(ti.P, 3, FRESH_SEED + 4, level=ti.alpha)
+    t = np.array([0.0, 0.1, 0.5, 2.0])
+    X = np.repeat(x[:, None, :], len(t), axis=1)
+    F = X @ ti.K.T
+    V, J = terminal.decay_and_cost(t, X, F, ti)
+    np.testing.assert_allclose(V, ti.alpha, rtol=1e-12)
+    stage = np.einsum("ij,jk,ik->i", x, ti.Q, x) + np.einsum("ij,jk,ik->i", F[:, 0], ti.R, F[:, 0])
+    np.testing.assert_allclose(J, stage * t[-1], rtol=1e-12)

@@ -190,11 +190,11 @@ def fig_noisy_vs_nominal(
     matplotlib.figure.Figure
         Axes in m, equal aspect.
     """
-    fig, ax = map_figure(ax, mission.map, size=6.6)
-    from scipy.spatial import cKDTree
+    from ..simulate import path_deviation
 
+    fig, ax = map_figure(ax, mission.map, size=6.6)
     n = min(len(noisy.X), len(nominal.X))
-    gap, near = cKDTree(nominal.X[:, :2]).query(noisy.X[:, :2]) if n else (np.zeros(0), np.zeros(0, int))
+    gap, near = path_deviation(noisy.X[:, :2], nominal.X[:, :2]) if n else (np.zeros(0), np.zeros(0, int))
     k = int(np.argmax(gap)) if n else 0
     dmax = float(gap[k]) if n else 0.0
 

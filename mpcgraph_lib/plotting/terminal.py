@@ -212,10 +212,10 @@ def fig_terminal_decay(t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: Any, ves
         ``J = int (x~^T Q x~ + F^T R F) dt`` (trapezoid rule), divided by ``x~_0^T P x~_0``:
         eq. (12) requires this ratio to be at most 1.
     """
+    from ..terminal import decay_and_cost
+
     b = vessel.bounds
-    V = np.einsum("knj,jl,knl->kn", X, ti.P, X)
-    stage = np.einsum("knj,jl,knl->kn", X, ti.Q, X) + np.einsum("knj,jl,knl->kn", F, ti.R, F)
-    J = np.sum(0.5 * (stage[:, 1:] + stage[:, :-1]) * np.diff(t)[None, :], axis=1)
+    V, J = decay_and_cost(t, X, F, ti)
     ratio = J / V[:, 0]
     fig, (av, af, aj) = plt.subplots(
         1, 3, figsize=(15, 4.2), layout="constrained", gridspec_kw={"width_ratios": [1.0, 1.0, 0.7]}
