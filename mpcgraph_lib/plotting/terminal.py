@@ -192,13 +192,9 @@ def fig_terminal_decay(t: np.ndarray, X: np.ndarray, F: np.ndarray, ti: Any, ves
 
     Parameters
     ----------
-    t : (n,) ndarray
-        Times in s (uniform or not).
-    X : (k, n, 6) ndarray
-        ``k`` trajectories of the error state ``[x_e, y_e, psi_e, u, v, r]`` (m, m, rad, m/s,
-        m/s, rad/s), started on the boundary of ``Omega_alpha``.
-    F : (k, n, m) ndarray
-        The forces ``K x~`` along them in N.
+    t, X, F : as in :func:`mpcgraph_lib.terminal.decay_and_cost`
+        Times (s), ``k`` error-state trajectories started on the boundary of ``Omega_alpha``
+        and their forces ``K x~`` (N).
     ti : terminal.TerminalIngredients
         ``P``, ``Q``, ``R``, ``alpha``.
     vessel : Vessel
