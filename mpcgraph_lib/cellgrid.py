@@ -152,8 +152,13 @@ def grow_square(g: CellGrid, i: int, j: int, h0: int, hmax: int) -> Cells | None
     return (i - h, j - h, i + h + 1, j + h + 1)
 
 
-def expand_along(g: CellGrid, c: Cells, axis: int, max_cells: int) -> Cells:
+def expand_along(g: CellGrid, c: Cells, axis: int, max_cells: int, first_side: int = 0) -> Cells:
     """Expand a rectangle along one axis in one-cell steps while it stays free (Fig. 2c).
+
+    The two sides move in turn, one cell each, starting with ``first_side``; a side that
+    meets a blocked cell stops and the other one goes on, until the side length reaches
+    ``max_cells``.  Moving the sides in turn keeps the seed near the middle of the node
+    (moving one side to the cap first would push every node toward that side).
 
     Parameters
     ----------
@@ -165,21 +170,29 @@ def expand_along(g: CellGrid, c: Cells, axis: int, max_cells: int) -> Cells:
         0: move the sides at x_min and x_max; 1: those at y_min and y_max.
     max_cells : int
         Longest side along that axis in cells.
+    first_side : {0, 1}, optional
+        0: the side at the smaller coordinate moves first; 1: the one at the larger.
 
     Returns
     -------
     tuple of int
         The expanded cell range.
     """
-    i0, j0, i1, j1 = c
-    if axis == 0:
-        while i1 - i0 < max_cells and g.free(i0 - 1, j0, i0, j1):
-            i0 -= 1
-        while i1 - i0 < max_cells and g.free(i1, j0, i1 + 1, j1):
-            i1 += 1
-    else:
-        while j1 - j0 < max_cells and g.free(i0, j0 - 1, i1, j0):
-            j0 -= 1
-        while j1 - j0 < max_cells and g.free(i0, j1, i1, j1 + 1):
-            j1 += 1
-    return i0, j0, i1, j1
+    lo, hi = (c[0], c[2]) if axis == 0 else (c[1], c[3])
+    a0, a1 = (c[1], c[3]) if axis == 0 else (c[0], c[2])  # the other axis (fixed)
+
+    def strip_free(k0: int, k1: int) -> bool:
+        return g.free(k0, a0, k1, a1) if axis == 0 else g.free(a0, k0, a1, k1)
+
+    moving = [True, True]
+    side = first_side
+    while hi - lo < max_cells and (moving[0] or moving[1]):
+        if moving[side]:
+            if side == 0 and strip_free(lo - 1, lo):
+                lo -= 1
+            elif side == 1 and strip_free(hi, hi + 1):
+                hi += 1
+            else:
+                moving[side] = False
+        side = 1 - side
+    return (lo, c[1], hi, c[3]) if axis == 0 else (c[0], lo, c[2], hi)

@@ -4,9 +4,9 @@ Free water is sampled uniformly.  A sample in an obstacle (or outside the worksp
 is redrawn and not counted; a sample inside an existing node is a *failure*; any
 other sample is a *success*: it resets the failure count and seeds a new node.  The
 node starts as a square grown symmetrically around the sample (Fig. 2b) and is then
-expanded in discrete steps along direction 1 and direction 2 (Fig. 2c), each side
-moving outward while the rectangle stays obstacle-free, inside the workspace and no
-longer than ``max_side``.  Sampling stops when the run of failures reaches
+expanded in discrete steps along direction 1 and direction 2 (Fig. 2c), the two sides
+of a direction moving outward in turn (the first one chosen at random) while the
+rectangle stays obstacle-free, inside the workspace and no longer than ``max_side``.  Sampling stops when the run of failures reaches
 
     m* = ceil( ln(1 - P_c) / ln(alpha) - 1 )                         (13)
 
@@ -686,6 +686,7 @@ def node_generation(m: Map, config: GraphConfig | None = None, seed: int = 0) ->
         ci = np.minimum((u[:, 0] * nx).astype(np.int64), nx - 1)
         cj = np.minimum((u[:, 1] * ny).astype(np.int64), ny - 1)
         axes = rng.integers(0, 2, size=batch)
+        sides = rng.integers(0, 2, size=(batch, 2))
         for k in range(batch):
             i, j = int(ci[k]), int(cj[k])
             q = (gg.x0 + float(u[k, 0]) * W, gg.y0 + float(u[k, 1]) * H)
@@ -712,7 +713,7 @@ def node_generation(m: Map, config: GraphConfig | None = None, seed: int = 0) ->
             c = sq
             first = int(axes[k])
             for direction, axis in ((1, first), (2, 1 - first)):
-                c = expand_along(grid, c, axis, max_cells[axis])
+                c = expand_along(grid, c, axis, max_cells[axis], int(sides[k, direction - 1]))
                 yield Expansion(n_nodes, direction, axis, c, gg.rect(c))
             n_nodes += 1
             covered[c[0] : c[2], c[1] : c[3]] = True

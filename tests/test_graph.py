@@ -505,3 +505,35 @@ def test_graph_records_read_as_fields_and_by_key(built_graph):
         "nx": g.grid.nx,
         "ny": g.grid.ny,
     }
+
+
+def test_seed_sits_at_the_node_centre_on_average():
+    """Expansion bias (issue 11): the sample's offset from its node's centre has zero mean.
+
+    On an open square arena every direction is alike, so a sampler without a preferred side
+    gives offsets whose mean is within a few standard errors of zero along x and y.  (The
+    former expansion, which moved the -x / -y side to the cap before the + side, put the
+    seed ~0.6 m on the + side of the centre here: a dozen standard errors.)
+    """
+    m = maps.map_from_geojson(
+        collection(
+            feature("workspace", [ring(0, 0, 30, 30)]), name="open", graph_defaults={"delta": 0.5, "max_side": 6.0}
+        )
+    )
+    cfg = graph.config_for_map(m)
+    offsets = []
+    for seed in range(15):
+        steps = graph.node_generation(m, cfg, seed)
+        q = None
+        for s in steps:
+            if isinstance(s, graph.Sample) and s.outcome == "success":
+                q = s.point
+            elif isinstance(s, graph.Expansion) and s.direction == 2:
+                offsets.append([q[0] - (s.rect[0] + s.rect[2]) / 2, q[1] - (s.rect[1] + s.rect[3]) / 2])
+    off = np.array(offsets)
+    assert len(off) > 300
+    se = off.std(axis=0, ddof=1) / math.sqrt(len(off))
+    assert np.all(np.abs(off.mean(axis=0)) < 3 * se), (off.mean(axis=0), se)
+    # and the expansion does not simply shrink nodes: most reach the cap of 6 m along both axes
+    sides = np.array([[r[2] - r[0], r[3] - r[1]] for r in graph.build_graph(m, cfg, 0).rects])
+    assert np.mean(np.all(sides > 6.0 - 1e-9, axis=1)) > 0.5
