@@ -17,7 +17,7 @@ import shapely
 
 from .maps import Map
 
-__all__ = ["CellGrid", "rasterise", "grow_square", "expand_along", "BYTES_PER_CELL", "MAX_GRID_BYTES"]
+__all__ = ["CellGrid", "rasterise", "grow_square", "expand_along", "overlap_pairs", "BYTES_PER_CELL", "MAX_GRID_BYTES"]
 
 Cells = tuple[int, int, int, int]
 
@@ -196,3 +196,48 @@ def expand_along(g: CellGrid, c: Cells, axis: int, max_cells: int, first_side: i
                 moving[side] = False
         side = 1 - side
     return (lo, c[1], hi, c[3]) if axis == 0 else (c[0], lo, c[2], hi)
+
+
+def overlap_pairs(rects: np.ndarray) -> np.ndarray:
+    """All index pairs ``(i, j)``, ``i < j``, of rectangles whose overlap has positive area.
+
+    Sort-and-sweep over the x intervals: O(n log n + k) for k x-overlapping pairs.
+
+    Parameters
+    ----------
+    rects : (n, 4) array
+        ``[xmin, ymin, xmax, ymax]`` (any unit; integer cell ranges work exactly).
+
+    Returns
+    -------
+    (k, 2) int ndarray, sorted lexicographically
+    """
+    rects = np.asarray(rects)
+    n = len(rects)
+    if n < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    order = np.argsort(rects[:, 0], kind="stable")
+    xs = rects[order, 0]
+    # for each rectangle (in x order), the later ones whose xmin is strictly below its xmax
+    stop = np.searchsorted(xs, rects[order, 2], side="left")
+    out_i: list[np.ndarray] = []
+    out_j: list[np.ndarray] = []
+    for a in range(n):
+        b = stop[a]
+        if b <= a + 1:
+            continue
+        cand = order[a + 1 : b]
+        i = order[a]
+        ok = (np.minimum(rects[i, 2], rects[cand, 2]) > np.maximum(rects[i, 0], rects[cand, 0])) & (
+            np.minimum(rects[i, 3], rects[cand, 3]) > np.maximum(rects[i, 1], rects[cand, 1])
+        )
+        if ok.any():
+            js = cand[ok]
+            out_i.append(np.full(len(js), i))
+            out_j.append(js)
+    if not out_i:
+        return np.zeros((0, 2), dtype=np.int64)
+    ii = np.concatenate(out_i)
+    jj = np.concatenate(out_j)
+    pairs = np.column_stack([np.minimum(ii, jj), np.maximum(ii, jj)]).astype(np.int64)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]

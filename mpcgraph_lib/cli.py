@@ -14,6 +14,7 @@ import re
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -175,8 +176,9 @@ def _build_graph_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
     from .maps import load_map
 
     m = load_map(args.map)
-    cfg = config_for_map(m, pc=args.pc, alpha=args.alpha)
-    return m, build_graph(m, cfg, seed=args.seed)
+    cfg = config_for_map(m, pc=args.pc, alpha=args.alpha, repair=False if args.no_repair else None)
+    points = [p for p in (getattr(args, "start", None), getattr(args, "goal", None)) if p is not None]
+    return m, build_graph(m, cfg, seed=args.seed, points=points)
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
@@ -184,11 +186,16 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
     out = _check_out_file(args.out, args.force)
     m, g = _build_graph_from_args(args)
-    s = g.stopping
+    s, r = g.stopping, g.repair
     print(
-        f"{m.name}: {g.n_nodes} nodes, {len(g.edges)} edges; stopped after {s['failures_in_a_row']} "
-        f"failures in a row (m* = {s['m_required']}), {s['samples']} samples, {s['wall_s']:.3f} s"
+        f"{m.name}: {g.n_nodes} nodes, {len(g.edges)} edges; stopped after {s.failures_in_a_row} "
+        f"failures in a row (m* = {s.m_required}), {s.samples} samples, {s.wall_s:.3f} s"
     )
+    if r is not None:
+        print(
+            f"repair phase: {r.nodes} nodes added (grid refined x{r.level}), {r.components_before} -> "
+            f"{r.components_after} components in water at least {2 * r.radius_m:.3g} m wide, {r.wall_s:.3f} s"
+        )
     if out is not None:
         write_json_atomic(out, g.to_dict())
         print(f"wrote {out}")
@@ -257,7 +264,6 @@ def _scenario_from_args(args: argparse.Namespace) -> Any:
 
 def _with_solver(sc: Any, solver: str | None) -> Any:
     """The scenario with its NMPC solver replaced (``None`` keeps the scenario's)."""
-    from dataclasses import replace
 
     from .mpc import SOLVERS
 
@@ -266,6 +272,14 @@ def _with_solver(sc: Any, solver: str | None) -> Any:
     if solver not in SOLVERS:
         raise ConfigError(f"unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
     return replace(sc, mpc=replace(sc.mpc, solver=solver))
+
+
+def _controlled_scenario(args: argparse.Namespace) -> Any:
+    """The scenario of ``run`` / ``montecarlo`` with ``--solver`` and ``--no-repair`` applied."""
+    sc = _with_solver(_scenario_from_args(args), args.solver)
+    if args.no_repair:
+        sc = replace(sc, graph={**sc.graph, "repair": False})
+    return sc
 
 
 def _method(method: str) -> str:
@@ -286,7 +300,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .tracking import check_method, prepare_baseline, run_method
 
     method = _method(args.method)
-    sc = _with_solver(_scenario_from_args(args), args.solver)
+    sc = _controlled_scenario(args)
     noise = ActuatorNoise.for_scenario(sc, args.snr, args.snr_db) if args.snr is not None else None
     out = args.out or Path("runs") / f"{sc.name}-seed{args.seed}"
     prepare_out_dir(out, "summary.json", force=args.force, create=False)  # refuse before the slow part
@@ -322,7 +336,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler is not None:
         raise ConfigError("give either --workers or --scheduler, not both")
     method = _method(args.method)
-    sc = _with_solver(_scenario_from_args(args), args.solver)
+    sc = _controlled_scenario(args)
     cfg = StudyConfig(sc, snr=args.snr, snr_db=args.snr_db, seed_base=args.seed, method=method)
     s = run_many(
         cfg,
@@ -381,6 +395,10 @@ def _graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pc", type=_prob, default=None, help="confidence P_c of the stopping rule (13)")
     p.add_argument("--alpha", type=_prob, default=None, help="coverage fraction alpha of the stopping rule (13)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
+    p.add_argument("--no-repair", action="store_true", help=_NO_REPAIR_HELP)
+
+
+_NO_REPAIR_HELP = "the paper's method alone: no repair phase joining the graph's components after sampling"
 
 
 def _scenario_options(p: argparse.ArgumentParser) -> None:
@@ -407,6 +425,7 @@ def _snr_db_option(p: argparse.ArgumentParser) -> None:
 def _control_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", default=None, help=_SOLVER_HELP)
     p.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
+    p.add_argument("--no-repair", action="store_true", help=_NO_REPAIR_HELP)
 
 
 def _map_parser(sub: argparse._SubParsersAction) -> None:

@@ -32,13 +32,14 @@ from __future__ import annotations
 import math
 import numbers
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .cellgrid import BYTES_PER_CELL, MAX_GRID_BYTES, CellGrid, expand_along, grow_square, rasterise
+from .cellgrid import BYTES_PER_CELL, MAX_GRID_BYTES, CellGrid, expand_along, grow_square, overlap_pairs, rasterise
+from .connectivity import RepairNode, RepairStats, repair_steps
 from .errors import ConfigError, MapError
 from .maps import Map
 
@@ -56,6 +57,7 @@ __all__ = [
     "Stopped",
     "GenerationStep",
     "node_generation",
+    "clearance_radius",
     "build_graph",
     "config_for_map",
     "required_failures",
@@ -112,6 +114,15 @@ class GraphConfig:
         Obstacles are inflated by this distance in m before rasterising.
     max_samples : int
         Hard cap on counted samples (guards maps where coverage cannot converge).
+    repair : bool
+        Run the repair phase after the paper's sampling (see
+        :mod:`~mpcgraph_lib.connectivity`): within each part of the water eroded by the
+        clearance need, the graph's components are joined and required points covered.
+        ``False``: the paper's method alone.
+    vessel_width : float or None
+        Width in m the vessel needs besides ``clearance`` on either side (its beam, or
+        twice the NMPC's rectangle margin if that is larger); the clearance need is
+        ``vessel_width / 2 + clearance``.  ``None``: one expansion step ``delta``.
     """
 
     pc: float = 0.99
@@ -123,6 +134,8 @@ class GraphConfig:
     gamma: float = 1.0
     clearance: float = 0.0
     max_samples: int = 2_000_000
+    repair: bool = True
+    vessel_width: float | None = None
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first setting of a wrong type or out of range.
@@ -145,6 +158,10 @@ class GraphConfig:
         _check_real("gamma", self.gamma, 0.0, 1e12, " m^3")
         _check_real("clearance", self.clearance, 0.0, 1e9, " m")
         _check_int("max_samples", self.max_samples, 1, 1_000_000_000)
+        if not isinstance(self.repair, bool):
+            raise ConfigError(f"repair must be true or false, got {self.repair!r}")
+        if self.vessel_width is not None:
+            _check_real("vessel_width", self.vessel_width, 1e-6, 1e9, " m")
 
 
 def _check_real(
@@ -188,6 +205,9 @@ class NeighborhoodGraph:
         The :class:`GraphConfig` used, the resolved ``delta`` and ``max_side``, and the seed.
     stopping : StoppingStats
         ``m_required, samples, redraws, failures_in_a_row, stopped_by, wall_s``.
+    repair : RepairStats or None
+        Summary of the repair phase (``None``: built without it); the nodes after the
+        first ``n_nodes - repair.nodes`` are the repair phase's.
     map_name : str
         Name of the map it was built on.
     """
@@ -201,6 +221,7 @@ class NeighborhoodGraph:
     grid: GraphGrid
     params: GraphParams
     stopping: StoppingStats
+    repair: RepairStats | None = None
     map_name: str = ""
     _adj: list[list[int]] | None = field(default=None, repr=False, compare=False)
 
@@ -208,6 +229,11 @@ class NeighborhoodGraph:
     def n_nodes(self) -> int:
         """Number of nodes."""
         return int(len(self.rects))
+
+    @property
+    def n_sampled(self) -> int:
+        """Number of nodes from the paper's sampling phase (the first ones; the rest are the repair's)."""
+        return self.n_nodes - (self.repair.nodes if self.repair is not None else 0)
 
     def centers(self) -> np.ndarray:
         """(n, 2) node centres (intersection of the diagonals) in m."""
@@ -255,6 +281,7 @@ class NeighborhoodGraph:
             "params": self.params.to_dict(),
             "grid": self.grid.to_dict(),
             "stopping": self.stopping.to_dict(),
+            **({"repair": self.repair.to_dict()} if self.repair is not None else {}),
         }
 
     def to_networkx(self) -> Any:
@@ -267,10 +294,21 @@ class NeighborhoodGraph:
         return g
 
 
-_TUNABLE = ("pc", "alpha", "delta", "max_side", "max_side_frac", "min_side_cells", "gamma", "clearance")
+_TUNABLE = (
+    "pc",
+    "alpha",
+    "delta",
+    "max_side",
+    "max_side_frac",
+    "min_side_cells",
+    "gamma",
+    "clearance",
+    "repair",
+    "vessel_width",
+)
 
 
-def config_for_map(m: Map, **overrides: Any) -> GraphConfig:
+def config_for_map(m: Map, vessel: Any = None, **overrides: Any) -> GraphConfig:
     """The graph settings for a map: defaults, then the map's ``graph_defaults``, then overrides.
 
     A map file may carry a top-level ``graph_defaults`` object (e.g. ``{"delta": 1.0,
@@ -281,6 +319,9 @@ def config_for_map(m: Map, **overrides: Any) -> GraphConfig:
     ----------
     m : Map
         The map.
+    vessel : Vessel, optional
+        The vessel: its beam (m) is the ``vessel_width`` unless the map or an override
+        sets one.
     **overrides
         Any :class:`GraphConfig` field.
 
@@ -294,6 +335,8 @@ def config_for_map(m: Map, **overrides: Any) -> GraphConfig:
         raise ConfigError(
             f"map {m.name!r}: graph_defaults must be an object with keys from {_TUNABLE}, got {defaults!r}"
         )
+    if vessel is not None:
+        fields["vessel_width"] = float(vessel.beam)
     fields.update(defaults)
     for k, v in overrides.items():
         if k not in GraphConfig.__dataclass_fields__:
@@ -309,51 +352,6 @@ def config_for_map(m: Map, **overrides: Any) -> GraphConfig:
             raise ConfigError(f"map {m.name!r}: graph_defaults: {exc}") from None
         raise
     return cfg
-
-
-def overlap_pairs(rects: np.ndarray) -> np.ndarray:
-    """All index pairs ``(i, j)``, ``i < j``, of rectangles whose overlap has positive area.
-
-    Sort-and-sweep over the x intervals: O(n log n + k) for k x-overlapping pairs.
-
-    Parameters
-    ----------
-    rects : (n, 4) array
-        ``[xmin, ymin, xmax, ymax]`` (any unit; integer cell ranges work exactly).
-
-    Returns
-    -------
-    (k, 2) int ndarray, sorted lexicographically
-    """
-    rects = np.asarray(rects)
-    n = len(rects)
-    if n < 2:
-        return np.zeros((0, 2), dtype=np.int64)
-    order = np.argsort(rects[:, 0], kind="stable")
-    xs = rects[order, 0]
-    # for each rectangle (in x order), the later ones whose xmin is strictly below its xmax
-    stop = np.searchsorted(xs, rects[order, 2], side="left")
-    out_i: list[np.ndarray] = []
-    out_j: list[np.ndarray] = []
-    for a in range(n):
-        b = stop[a]
-        if b <= a + 1:
-            continue
-        cand = order[a + 1 : b]
-        i = order[a]
-        ok = (np.minimum(rects[i, 2], rects[cand, 2]) > np.maximum(rects[i, 0], rects[cand, 0])) & (
-            np.minimum(rects[i, 3], rects[cand, 3]) > np.maximum(rects[i, 1], rects[cand, 1])
-        )
-        if ok.any():
-            js = cand[ok]
-            out_i.append(np.full(len(js), i))
-            out_j.append(js)
-    if not out_i:
-        return np.zeros((0, 2), dtype=np.int64)
-    ii = np.concatenate(out_i)
-    jj = np.concatenate(out_j)
-    pairs = np.column_stack([np.minimum(ii, jj), np.maximum(ii, jj)]).astype(np.int64)
-    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
 class ReadByKey:
@@ -598,7 +596,7 @@ class Stopped:
     stopping: StoppingStats
 
 
-GenerationStep = GridReady | Sample | SeedSquare | Expansion | Stopped
+GenerationStep = GridReady | Sample | SeedSquare | Expansion | Stopped | RepairNode | RepairStats
 
 
 def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
@@ -631,14 +629,19 @@ def _check_seed(seed: Any) -> int:
     return int(seed)
 
 
-def node_generation(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Iterator[GenerationStep]:
+def node_generation(
+    m: Map, config: GraphConfig | None = None, seed: int = 0, points: Sequence[Sequence[float]] = ()
+) -> Iterator[GenerationStep]:
     """The steps of the paper's node generation (Sec. III.A, Fig. 2, eq. 13), one by one.
 
     Yields a :class:`GridReady` first, then for every draw a :class:`Sample`; a successful
     sample is followed by its :class:`SeedSquare` and two :class:`Expansion` steps
-    (directions 1 and 2; the node is the rectangle of the second).  The last step is
-    :class:`Stopped`.  :func:`build_graph` consumes exactly this sequence, so the nodes
-    yielded are the nodes of ``build_graph(m, config, seed)``, in order.
+    (directions 1 and 2; the node is the rectangle of the second).  Sampling ends with
+    :class:`Stopped`.  With ``config.repair``, the repair phase follows: a
+    :class:`~mpcgraph_lib.connectivity.RepairNode` for every node it adds, then its
+    :class:`~mpcgraph_lib.connectivity.RepairStats`.  :func:`build_graph` consumes exactly
+    this sequence, so the nodes yielded are the nodes of ``build_graph(m, config, seed,
+    points)``, in order.
 
     Parameters
     ----------
@@ -648,10 +651,13 @@ def node_generation(m: Map, config: GraphConfig | None = None, seed: int = 0) ->
         Sampling, expansion and stopping settings (default :class:`GraphConfig`).
     seed : int, optional
         Seed of the sampler.
+    points : sequence of (x, y), optional
+        Points in m (world frame) the repair phase covers with a node if none does (start
+        and goal of a mission).
 
     Yields
     ------
-    GridReady, Sample, SeedSquare, Expansion or Stopped
+    GridReady, Sample, SeedSquare, Expansion, Stopped, RepairNode or RepairStats
 
     Raises
     ------
@@ -675,7 +681,8 @@ def node_generation(m: Map, config: GraphConfig | None = None, seed: int = 0) ->
     covered = np.zeros((nx, ny), dtype=bool)
     m_req = required_failures(cfg.pc, cfg.alpha)
     rng = np.random.default_rng(seed)
-    n_nodes = fails = samples = redraws = 0
+    nodes: list[tuple[int, int, int, int]] = []
+    fails = samples = redraws = 0
     stopped_by = "coverage"
     batch = 4096
     while fails < m_req:
@@ -709,31 +716,65 @@ def node_generation(m: Map, config: GraphConfig | None = None, seed: int = 0) ->
                 continue
             fails = 0  # a success resets the run of failures
             yield Sample(q, (i, j), "success", samples, fails)
-            yield SeedSquare(n_nodes, sq, gg.rect(sq))
+            yield SeedSquare(len(nodes), sq, gg.rect(sq))
             c = sq
             first = int(axes[k])
             for direction, axis in ((1, first), (2, 1 - first)):
                 c = expand_along(grid, c, axis, max_cells[axis], int(sides[k, direction - 1]))
-                yield Expansion(n_nodes, direction, axis, c, gg.rect(c))
-            n_nodes += 1
+                yield Expansion(len(nodes), direction, axis, c, gg.rect(c))
+            nodes.append(c)
             covered[c[0] : c[2], c[1] : c[3]] = True
             if samples >= cfg.max_samples:
                 break
     yield Stopped(StoppingStats(m_req, samples, redraws, fails, stopped_by, time.perf_counter() - t_start))
+    if cfg.repair:
+        yield from repair_steps(
+            m,
+            nodes,
+            grid.blocked,
+            (gg.x0, gg.y0),
+            (gg.dx, gg.dy),
+            ready.max_side,
+            clearance_radius(cfg, ready.delta),
+            cfg.clearance,
+            seed,
+            points,
+        )
 
 
-def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> NeighborhoodGraph:
-    """Sample the sparse neighborhood graph of a map.
+def clearance_radius(config: GraphConfig, delta: float) -> float:
+    """The vessel's clearance need r = vessel_width / 2 + clearance in m (water is eroded by it).
+
+    Parameters
+    ----------
+    config : GraphConfig
+        The settings (``vessel_width``, ``clearance``).
+    delta : float
+        The resolved expansion step in m (the width when ``config.vessel_width`` is ``None``).
+
+    Returns
+    -------
+    float
+    """
+    return (config.vessel_width if config.vessel_width is not None else delta) / 2 + config.clearance
+
+
+def build_graph(
+    m: Map, config: GraphConfig | None = None, seed: int = 0, points: Sequence[Sequence[float]] = ()
+) -> NeighborhoodGraph:
+    """Sample the sparse neighborhood graph of a map, then (by default) repair its connectivity.
 
     Parameters
     ----------
     m : Map
         The map (workspace and obstacles in m).
     config : GraphConfig, optional
-        Sampling, expansion and stopping settings; defaults reproduce the paper's node
-        counts on the built-in maps (see ``docs/decisions.md``).
+        Sampling, expansion, stopping and repair settings; defaults reproduce the paper's
+        node counts on the built-in maps (see ``docs/decisions.md``).
     seed : int, optional
-        Seed of the sampler: the same map, config and seed give the identical graph.
+        Seed of the sampler: the same map, config, seed and points give the identical graph.
+    points : sequence of (x, y), optional
+        Points in m the repair phase makes sure lie in a node (a mission's start and goal).
 
     Returns
     -------
@@ -748,13 +789,19 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
     """
     cfg = config or GraphConfig()
     cells: list[tuple[int, int, int, int]] = []
-    for step in node_generation(m, cfg, seed):
+    repaired: list[RepairNode] = []
+    repair: RepairStats | None = None
+    for step in node_generation(m, cfg, seed, points):
         if isinstance(step, GridReady):
             ready = step
         elif isinstance(step, Expansion) and step.direction == 2:
             cells.append(step.cells)
         elif isinstance(step, Stopped):
             stopping = step.stopping
+        elif isinstance(step, RepairNode):
+            repaired.append(step)
+        elif isinstance(step, RepairStats):
+            repair = step
     gg = ready.grid
     cell_arr = np.array(cells, dtype=np.int64).reshape(-1, 4)
     rects = np.column_stack(
@@ -765,6 +812,12 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
             gg.y0 + cell_arr[:, 3] * gg.dy,
         ]
     ).astype(float)
+    if repair is not None and repaired:  # every node's cells on the finest grid the repair used
+        k = repair.level
+        more = np.array([[v * (k // r.level) for v in r.cells] for r in repaired], dtype=np.int64)
+        cell_arr = np.vstack([cell_arr * k, more])
+        rects = np.vstack([rects, np.array([r.rect for r in repaired], dtype=float)])
+        gg = GraphGrid(gg.x0, gg.y0, gg.dx / k, gg.dy / k, gg.nx * k, gg.ny * k)
     pairs = overlap_pairs(cell_arr)
     edges, cost, overlap, ref = _edge_data(rects, pairs, cfg.gamma)
     return NeighborhoodGraph(
@@ -777,6 +830,7 @@ def build_graph(m: Map, config: GraphConfig | None = None, seed: int = 0) -> Nei
         grid=gg,
         params=GraphParams(cfg, int(seed), ready.delta, ready.max_side),
         stopping=stopping,
+        repair=repair,
         map_name=m.name,
     )
 

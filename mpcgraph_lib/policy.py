@@ -22,8 +22,9 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra, shortest_path
 
+from .connectivity import narrowest_gap
 from .errors import PlanningError
-from .graph import NeighborhoodGraph, edge_cost, overlap_pairs, rects_containing
+from .graph import NeighborhoodGraph, clearance_radius, edge_cost, overlap_pairs, rects_containing
 from .maps import Map
 
 __all__ = ["Policy", "plan", "min_hop_nodes", "GOAL_AREA_RATIO"]
@@ -219,7 +220,8 @@ def plan(
     ------
     PlanningError
         Start or goal outside free water or not covered by any node, or the goal not
-        reachable from the start (different graph components).
+        reachable from the start: the message names the narrowest water passage on the
+        best path and its width against the vessel's need.
     """
     start = np.asarray(start, dtype=float).reshape(2)
     goal = np.asarray(goal, dtype=float).reshape(2)
@@ -249,10 +251,7 @@ def plan(
             raise PlanningError(f"start ({start[0]:g}, {start[1]:g}) is not covered by any rectangle of the graph")
         s_node = int(inside[np.argmin(dist[inside])])
         if not np.isfinite(dist[s_node]):
-            raise PlanningError(
-                f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
-                f"({start[0]:g}, {start[1]:g}): they lie in different graph components"
-            )
+            raise PlanningError(_unreachable(graph, m, start, goal))
         route = _follow(nxt, s_node, graph.n_nodes)
         if p + 1 < passes:
             body = [i for i in route if i != graph.n_nodes]
@@ -270,6 +269,29 @@ def plan(
         route=route,
         goal_side=float(grect[2] - grect[0]),
     )
+
+
+def _unreachable(graph: NeighborhoodGraph, m: Map | None, start: np.ndarray, goal: np.ndarray) -> str:
+    """Why the graph does not join start and goal: the water's narrowest gap against the vessel's need."""
+    what = f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start ({start[0]:g}, {start[1]:g})"
+    cfg = graph.params.config
+    need = 2 * clearance_radius(cfg, graph.params.delta_resolved)
+    if m is None:
+        return f"{what}: the graph does not join them (pass the map to name the narrowest water passage)"
+    xmin, ymin, xmax, ymax = m.bounds
+    res = max(min(graph.params.delta_resolved / 2, need / 4), max(xmax - xmin, ymax - ymin) / 1500)
+    gap = narrowest_gap(m, start, goal, res)
+    if gap.width_m == 0:
+        return f"{what}: no water joins them (they lie in separate bodies of water)"
+    at = f"the narrowest gap on the best path is {gap.width_m:.3g} m at ({gap.where[0]:.1f}, {gap.where[1]:.1f})"
+    if gap.width_m < need:
+        return f"{what}: no water passage at least {need:.3g} m wide joins start and goal; {at}"
+    if not cfg.repair:
+        return (
+            f"{what}: the graph was built without the repair phase (repair=False) and does not join them, "
+            f"although water at least {need:.3g} m wide does ({at}); build it with repair=True"
+        )
+    return f"{what}: the repair phase did not join them although water at least {need:.3g} m wide does ({at})"
 
 
 def _targets(

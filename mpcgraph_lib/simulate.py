@@ -232,8 +232,11 @@ def prepare(scenario: Scenario) -> Mission:
     """
     m = load_map(scenario.map)
     v = load_vessel(scenario.vessel)
-    g = build_graph(m, config_for_map(m, **scenario.graph), seed=scenario.graph_seed)
     sx, sy, spsi = scenario.start
+    # the repair phase joins water the vessel fits: its beam, or the NMPC's rectangle margin on both sides
+    need = {"vessel_width": max(v.beam, 2 * scenario.mpc.margin[0])}
+    cfg = config_for_map(m, vessel=v, **{**need, **scenario.graph})
+    g = build_graph(m, cfg, seed=scenario.graph_seed, points=((sx, sy), scenario.goal))
     pol = plan(g, (sx, sy), scenario.goal, m)
     Q, R = scenario.mpc.weights(v)
     term: TerminalIngredients | None = None

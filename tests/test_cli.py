@@ -21,7 +21,9 @@ START_GOAL = ["--start", "3,3", "--goal", "37,37"]
 
 def strip_timing(doc: dict) -> dict:
     doc = dict(doc)
-    doc["stopping"] = {k: v for k, v in doc["stopping"].items() if k != "wall_s"}
+    for section in ("stopping", "repair"):
+        if section in doc:
+            doc[section] = {k: v for k, v in doc[section].items() if k != "wall_s"}
     return doc
 
 

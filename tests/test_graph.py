@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from mapdocs import collection, feature, ring, two_basins
 
-from mpcgraph_lib import graph, maps
+from mpcgraph_lib import connectivity, graph, maps
 from mpcgraph_lib.errors import ConfigError, MapError
 
 CASES = [(name, seed) for name in BUILTIN_MAPS for seed in GRAPH_SEEDS]
@@ -67,11 +67,11 @@ def test_node_sides_respect_max_side(name, seed, built_graph):
 
 @pytest.mark.parametrize("name,seed", CASES)
 def test_every_node_was_seeded_in_uncovered_water(name, seed, built_graph):
-    """A new node is only seeded where no earlier node was: no node lies inside the union of the earlier ones."""
+    """A new node is only seeded where no earlier node was: no sampled node lies inside the union of the earlier ones."""
     m, g = built_graph(name, seed)
     bx = boxes(g.rects)
     earlier = bx[0]
-    for k in range(1, g.n_nodes):
+    for k in range(1, g.n_sampled):
         assert bx[k].difference(earlier).area > 0, k
         earlier = earlier.union(bx[k])
 
@@ -267,8 +267,8 @@ def test_max_samples_cap_stops_early(builtin_map):
 
 def test_a_higher_confidence_asks_for_more_failures(builtin_map):
     m = builtin_map("four-obstacles")
-    lo = graph.build_graph(m, graph.config_for_map(m, pc=0.9, alpha=0.9), 0)
-    hi = graph.build_graph(m, graph.config_for_map(m, pc=0.99, alpha=0.99), 0)
+    lo = graph.build_graph(m, graph.config_for_map(m, pc=0.9, alpha=0.9, repair=False), 0)
+    hi = graph.build_graph(m, graph.config_for_map(m, pc=0.99, alpha=0.99, repair=False), 0)
     assert lo.stopping["m_required"] == 21 and hi.stopping["m_required"] == 458
     assert hi.stopping["failures_in_a_row"] == 458
     # the same seed draws the same samples: the stricter rule only keeps sampling longer
@@ -285,7 +285,9 @@ def test_a_higher_confidence_asks_for_more_failures(builtin_map):
 
 def strip_timing(doc: dict) -> dict:
     doc = dict(doc)
-    doc["stopping"] = {k: v for k, v in doc["stopping"].items() if k != "wall_s"}
+    for section in ("stopping", "repair"):
+        if section in doc:
+            doc[section] = {k: v for k, v in doc[section].items() if k != "wall_s"}
     return doc
 
 
@@ -459,15 +461,20 @@ def test_node_generation_steps_are_the_graph(name, built_graph):
     """The public generator yields the graph's own nodes, in order, and its stopping statistics."""
     m, g = built_graph(name, GRAPH_SEEDS[0])
     steps = list(graph.node_generation(m, graph.config_for_map(m), GRAPH_SEEDS[0]))
-    assert isinstance(steps[0], graph.GridReady) and isinstance(steps[-1], graph.Stopped)
-    assert steps[0].grid == g.grid
+    assert isinstance(steps[0], graph.GridReady) and isinstance(steps[-1], connectivity.RepairStats)
+    (stopped,) = [s for s in steps if isinstance(s, graph.Stopped)]
+    repaired = [s for s in steps if isinstance(s, connectivity.RepairNode)]
+    assert steps.index(stopped) == len(steps) - len(repaired) - 2  # the repair phase follows the sampling
+    assert steps[-1] == g.repair or steps[-1].nodes == g.repair.nodes == len(repaired)
     nodes = [s for s in steps if isinstance(s, graph.Expansion) and s.direction == 2]
-    np.testing.assert_array_equal(np.array([s.cells for s in nodes]), g.cells)
-    np.testing.assert_array_equal(np.array([s.rect for s in nodes]), g.rects)
+    assert len(nodes) == g.n_sampled
+    np.testing.assert_array_equal(np.array([s.rect for s in nodes + repaired]), g.rects)
+    if g.repair.level == 1:
+        np.testing.assert_array_equal(np.array([s.cells for s in nodes + repaired]), g.cells)
     samples = [s for s in steps if isinstance(s, graph.Sample)]
     outcome = [s.outcome for s in samples]
-    stop = steps[-1].stopping
-    assert outcome.count("success") == g.n_nodes
+    stop = stopped.stopping
+    assert outcome.count("success") == g.n_sampled
     assert outcome.count("success") + outcome.count("failure") == stop.samples == g.stopping.samples
     assert outcome.count("redraw") + outcome.count("no_seed") == stop.redraws
     assert samples[-1].failures_in_a_row == stop.failures_in_a_row == stop.m_required

@@ -1,0 +1,506 @@
+"""Connectivity of the graph: the repair phase after the paper's sampling, and the narrowest gap.
+
+The stopping rule (13) bounds the uncovered area, not connectivity: sampling can stop
+with two parts of one water body in different graph components (a narrow or diagonal
+passage where the nodes only touch, or no node at all).  The *repair phase* runs after it
+and makes the graph follow the water the vessel fits through:
+
+* the vessel's clearance need is a radius ``r = vessel_width / 2 + clearance`` (m); the *eroded
+  water* is the free water shrunk by ``r``, and each of its connected parts is a body of
+  water the vessel's centre can cross;
+* within each such part, graph components are joined by a breadth-first search over the
+  grid cells that are free and meet the part, from the largest component to the nearest
+  cell of another one; along the path, new nodes are seeded as two-cell dominoes (each
+  sharing a cell with the node before it, so that consecutive nodes overlap with positive
+  area) and expanded as in the sampling phase;
+* points that must be in a node (start and goal) and lie in no node are covered by a
+  node seeded in their cell;
+* where the grid is too coarse for a passage (a diagonal narrows whose cells touch only at
+  corners), the grid is refined by 2, 4, ... up to the factor ``k`` at which every cell
+  meeting the eroded water is free (``sqrt(2) delta / k < vessel_width / 2``), so a passage of
+  the eroded water always becomes a chain of free cells.
+
+:func:`narrowest_gap` measures the widest passage joining two points (the bottleneck of
+the free water's distance to land) for the error message of an unreachable goal.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+from scipy import ndimage, sparse
+from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+from .cellgrid import CellGrid, expand_along, grow_square, overlap_pairs
+from .maps import Map
+
+__all__ = [
+    "RepairNode",
+    "RepairStats",
+    "Gap",
+    "eroded_water",
+    "repair_steps",
+    "narrowest_gap",
+    "MAX_REPAIR_CELLS",
+]
+
+Cells = tuple[int, int, int, int]
+
+#: Largest grid (cells) the refinement may use; a finer one is not tried.
+MAX_REPAIR_CELLS = 16_000_000
+
+
+@dataclass(frozen=True)
+class RepairNode:
+    """A node added by the repair phase.
+
+    Attributes
+    ----------
+    node : int
+        Node id.
+    cells : tuple of int
+        Half-open cell range on the grid refined by ``level``.
+    rect : (4,) ndarray
+        ``[xmin, ymin, xmax, ymax]`` in m.
+    level : int
+        Refinement factor of the grid it was made on (1: the sampling grid).
+    reason : str
+        ``"bridge"`` (joins two components) or ``"cover"`` (covers a required point).
+    """
+
+    node: int
+    cells: Cells
+    rect: np.ndarray
+    level: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class RepairStats:
+    """Summary of the repair phase (``graph.json`` ``repair``).
+
+    Attributes
+    ----------
+    nodes : int
+        Nodes added.
+    level : int
+        Refinement factor of the grid the nodes' ``cells`` refer to (1: not refined).
+    radius_m : float
+        Clearance need r in m (vessel_width / 2 + clearance): water is eroded by it.
+    components_before, components_after : int
+        Graph components meeting the eroded water, before and after.
+    narrowest_passage_m : float or None
+        Narrowest water (twice the least distance to land, m) along the bridges made;
+        ``None`` if none was needed.
+    unresolved : int
+        Parts of the eroded water still split over several components (0 when the phase
+        succeeded), plus required points left uncovered.
+    wall_s : float
+        Wall time in s.
+    """
+
+    nodes: int
+    level: int
+    radius_m: float
+    components_before: int
+    components_after: int
+    narrowest_passage_m: float | None
+    unresolved: int
+    wall_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The record as a JSON-ready dictionary."""
+        return asdict(self)
+
+
+def eroded_water(m: Map, radius: float) -> list[Any]:
+    """The connected parts of the free water shrunk by a clearance radius.
+
+    Parameters
+    ----------
+    m : Map
+        The map.
+    radius : float
+        Erosion radius in m (distance a point must keep from land and the workspace edge).
+
+    Returns
+    -------
+    list of shapely Polygon
+        One polygon per part the vessel's centre can cross, largest first.
+    """
+    e = m.free.buffer(-radius) if radius > 0 else m.free
+    parts = [p for p in getattr(e, "geoms", [e]) if not p.is_empty and p.area > 0]
+    return sorted(parts, key=lambda p: -p.area)
+
+
+def _boxes(x0: float, y0: float, d: tuple[float, float], ii: np.ndarray, jj: np.ndarray) -> np.ndarray:
+    return shapely.box(x0 + ii * d[0], y0 + jj * d[1], x0 + (ii + 1) * d[0], y0 + (jj + 1) * d[1])
+
+
+def _sub_cells(bi: np.ndarray, bj: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k x k fine cells of coarse cells (bi, bj)."""
+    oi, oj = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
+    return (bi[:, None] * k + oi.ravel()[None, :]).ravel(), (bj[:, None] * k + oj.ravel()[None, :]).ravel()
+
+
+class _Water:
+    """The sampling grid against the eroded water: which cells meet which part, at any refinement."""
+
+    def __init__(
+        self,
+        m: Map,
+        origin: tuple[float, float],
+        d: tuple[float, float],
+        blocked: np.ndarray,
+        parts: list[Any],
+        clearance: float,
+    ):
+        self.m, self.parts, self.blocked = m, parts, blocked
+        self.x0, self.y0 = origin
+        self.d = d
+        self.obst = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
+        shapely.prepare(self.obst)
+        nx, ny = blocked.shape
+        ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+        self.ii, self.jj = ii.ravel(), jj.ravel()
+        tree = shapely.STRtree(_boxes(self.x0, self.y0, d, self.ii, self.jj))
+        self.touch = [tree.query(p, predicate="intersects") for p in parts]  # flat base-cell ids per part
+        self.inside = [np.isin(t, tree.query(p, predicate="contains")) for t, p in zip(self.touch, parts)]
+
+    def level(self, k: int) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Blocked cells and, per part, the cells meeting it, on the grid refined by k.
+
+        Only coarse cells that meet a part are looked at finely: a path of the repair runs
+        through cells meeting the eroded water, so the rest may stay coarse.
+        """
+        nx, ny = self.blocked.shape
+        blocked = np.repeat(np.repeat(self.blocked, k, axis=0), k, axis=1)
+        fd = (self.d[0] / k, self.d[1] / k)
+        meets = []
+        look = np.zeros(nx * ny, dtype=bool)
+        for touch, inside in zip(self.touch, self.inside):
+            mask = np.zeros((nx * k, ny * k), dtype=bool)
+            fi, fj = _sub_cells(self.ii[touch[inside]], self.jj[touch[inside]], k)
+            mask[fi, fj] = True
+            if k == 1:
+                mask[self.ii[touch], self.jj[touch]] = True
+            else:
+                mixed = touch[~inside]
+                fi, fj = _sub_cells(self.ii[mixed], self.jj[mixed], k)
+                hit = shapely.STRtree(_boxes(self.x0, self.y0, fd, fi, fj)).query(
+                    self.parts[len(meets)], predicate="intersects"
+                )
+                mask[fi[hit], fj[hit]] = True
+            meets.append(mask)
+            look[touch] = True
+        if k > 1:
+            cand = np.flatnonzero(look & self.blocked.ravel())
+            fi, fj = _sub_cells(self.ii[cand], self.jj[cand], k)
+            b = _boxes(self.x0, self.y0, fd, fi, fj)
+            out = ~shapely.covered_by(b, self.m.workspace)
+            if not self.obst.is_empty:
+                out |= shapely.intersects(self.obst, b)
+            blocked[fi, fj] = out
+        return blocked, meets
+
+
+class _Nodes:
+    """Node cell ranges on the current grid with their component labels, kept up to date."""
+
+    def __init__(self, cells: list[Cells]) -> None:
+        self.arr = np.array(cells, dtype=np.int64).reshape(-1, 4)
+        n = len(self.arr)
+        pairs = overlap_pairs(self.arr)
+        adj = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        self.labels = connected_components(adj, directed=False)[1] if n else np.zeros(0, dtype=np.int64)
+
+    def refine(self, factor: int) -> None:
+        self.arr = self.arr * factor
+
+    def add(self, c: Cells) -> None:
+        a = self.arr
+        ov = (np.minimum(a[:, 2], c[2]) > np.maximum(a[:, 0], c[0])) & (
+            np.minimum(a[:, 3], c[3]) > np.maximum(a[:, 1], c[1])
+        )
+        new = int(self.labels.max()) + 1 if len(self.labels) else 0
+        self.labels[np.isin(self.labels, self.labels[ov])] = new
+        self.arr = np.vstack([a, np.array(c, dtype=np.int64)[None, :]])
+        self.labels = np.append(self.labels, new)
+
+    def owner(self, shape: tuple[int, int]) -> np.ndarray:
+        own = np.full(shape, -1, dtype=np.int64)
+        for c, lab in zip(self.arr, self.labels):
+            own[c[0] : c[2], c[1] : c[3]] = lab
+        return own
+
+
+def _bfs_path(adm: np.ndarray, sources: np.ndarray, targets: np.ndarray) -> list[tuple[int, int]] | None:
+    """Shortest 4-connected path of admissible cells from any source to the nearest target."""
+    idx = np.full(adm.shape, -1, dtype=np.int64)
+    ai, aj = np.nonzero(adm)
+    n = len(ai)
+    idx[ai, aj] = np.arange(n)
+    rows, cols = [], []
+    for a, b in ((idx[:-1, :], idx[1:, :]), (idx[:, :-1], idx[:, 1:])):
+        ok = (a >= 0) & (b >= 0)
+        rows.append(a[ok])
+        cols.append(b[ok])
+    src = idx[sources & adm]
+    rows.append(np.full(len(src), n))
+    cols.append(src)
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    g = sparse.coo_matrix((np.ones(len(r)), (r, c)), shape=(n + 1, n + 1)).tocsr()
+    order, pred = breadth_first_order(g, n, directed=False, return_predecessors=True)
+    is_target = np.zeros(n + 1, dtype=bool)
+    is_target[idx[targets & adm]] = True
+    hit = order[is_target[order]]
+    if len(hit) == 0:
+        return None
+    path = []
+    v = int(hit[0])
+    while v != n:
+        path.append((int(ai[v]), int(aj[v])))
+        v = int(pred[v])
+    return path[::-1]
+
+
+def _grow(g: CellGrid, c: Cells, rng: np.random.Generator, max_cells: tuple[int, int]) -> Cells:
+    first = int(rng.integers(0, 2))
+    for axis in (first, 1 - first):
+        c = expand_along(g, c, axis, max_cells[axis], int(rng.integers(0, 2)))
+    return c
+
+
+def _bridge(
+    path: list[tuple[int, int]], g: CellGrid, rng: np.random.Generator, max_cells: tuple[int, int]
+) -> list[Cells]:
+    """Nodes along a path of cells, each sharing a cell with the one before (positive overlap)."""
+    out: list[Cells] = []
+    t = 1
+    L = len(path) - 1
+    while t <= L:
+        (a, b), (c, d) = path[t - 1], path[t]
+        node = _grow(g, (min(a, c), min(b, d), max(a, c) + 1, max(b, d) + 1), rng, max_cells)
+        out.append(node)
+        while t <= L and node[0] <= path[t][0] < node[2] and node[1] <= path[t][1] < node[3]:
+            t += 1
+    return out
+
+
+def _rect(origin: tuple[float, float], d: tuple[float, float], c: Cells) -> np.ndarray:
+    x0, y0 = origin
+    return np.array([x0 + c[0] * d[0], y0 + c[1] * d[1], x0 + c[2] * d[0], y0 + c[3] * d[1]])
+
+
+def _split(nodes: _Nodes, shape: tuple[int, int], meets: list[np.ndarray], free: np.ndarray) -> int:
+    """Number of graph components meeting the eroded water (cells that are free and meet a part)."""
+    own = nodes.owner(shape)
+    labs: set[int] = set()
+    for mk in meets:
+        labs |= set(np.unique(own[mk & free & (own >= 0)]).tolist())
+    return len(labs)
+
+
+def repair_steps(
+    m: Map,
+    cells: list[Cells],
+    blocked: np.ndarray,
+    origin: tuple[float, float],
+    cell_size: tuple[float, float],
+    max_side: float,
+    radius: float,
+    clearance: float,
+    seed: int,
+    points: Sequence[Sequence[float]] = (),
+) -> Iterator[RepairNode | RepairStats]:
+    """The repair phase: join the components of each part of the eroded water, cover points.
+
+    Parameters
+    ----------
+    m : Map
+        The map.
+    cells : list of tuple of int
+        The sampled nodes as cell ranges on the sampling grid (not modified).
+    blocked : (nx, ny) bool ndarray
+        Blocked cells of the sampling grid.
+    origin : (2,) tuple of float
+        Grid origin ``(x0, y0)`` in m.
+    cell_size : (2,) tuple of float
+        Cell sides ``(dx, dy)`` of the sampling grid in m.
+    max_side : float
+        Longest node side in m.
+    radius : float
+        Clearance need r in m (vessel_width / 2 + clearance); must exceed ``clearance``.
+    clearance : float
+        Obstacle inflation of the rasterisation in m.
+    seed : int
+        Seed of the expansion sides of the new nodes.
+    points : sequence of (x, y), optional
+        Points in m that must lie in a node (start and goal).
+
+    Yields
+    ------
+    RepairNode
+        Every node added; its ``cells`` refer to the grid refined by its ``level``.
+    RepairStats
+        Last: the summary.  ``level`` is the refinement of the final cell ranges: the
+        sampled nodes' ranges are then ``level`` times theirs.
+    """
+    t0 = time.perf_counter()
+    rng = np.random.default_rng([int(seed), 0x5EED])
+    parts = eroded_water(m, radius)
+    nodes = _Nodes(cells)
+    x0, y0 = origin
+    nx, ny = blocked.shape
+    k_need = math.sqrt(2.0) * max(cell_size) / max(radius - clearance, 1e-12)
+    levels = [1]
+    while levels[-1] < k_need and (2 * levels[-1]) ** 2 * nx * ny <= MAX_REPAIR_CELLS:
+        levels.append(2 * levels[-1])
+    pts = [np.asarray(p, dtype=float).reshape(2) for p in points]
+    water = _Water(m, origin, cell_size, blocked, parts, clearance)
+    fine_blocked, meets = water.level(1)
+    before = _split(nodes, (nx, ny), meets, ~blocked)
+    narrowest: float | None = None
+    k_used = 1
+    unresolved = 0
+    for k in levels:
+        if k > 1:
+            fine_blocked, meets = water.level(k)
+            nodes.refine(k // k_used)
+            k_used = k
+        grid = CellGrid(fine_blocked)
+        d = (cell_size[0] / k, cell_size[1] / k)
+        shape = fine_blocked.shape
+        max_cells = (max(1, int(max_side / d[0] + 1e-9)), max(1, int(max_side / d[1] + 1e-9)))
+
+        unresolved = 0
+        for pi, part in enumerate(parts):
+            adm = meets[pi] & ~fine_blocked
+            for p in pts:  # a required point in this part and in no node: a node seeded in its cell
+                if not part.contains(shapely.Point(*p)):
+                    continue
+                i = min(max(int((p[0] - x0) / d[0]), 0), shape[0] - 1)
+                j = min(max(int((p[1] - y0) / d[1]), 0), shape[1] - 1)
+                if nodes.owner(shape)[i, j] >= 0:
+                    continue
+                sq = grow_square(grid, i, j, 0, 0)
+                if sq is None:
+                    unresolved += 1
+                    continue
+                c = _grow(grid, sq, rng, max_cells)
+                nodes.add(c)
+                yield RepairNode(len(nodes.arr) - 1, c, _rect(origin, d, c), k, "cover")
+            while True:
+                own = nodes.owner(shape)
+                labs, counts = np.unique(own[adm & (own >= 0)], return_counts=True)
+                if len(labs) <= 1:
+                    break
+                main = labs[np.argmax(counts)]
+                path = _bfs_path(adm, own == main, (own >= 0) & (own != main))
+                if path is None:
+                    unresolved += 1
+                    break
+                centres = np.array([[x0 + (i + 0.5) * d[0], y0 + (j + 0.5) * d[1]] for i, j in path])
+                width = 2.0 * float(np.min(shapely.distance(m.free.boundary, shapely.points(centres))))
+                narrowest = width if narrowest is None else min(narrowest, width)
+                for c in _bridge(path, grid, rng, max_cells):
+                    nodes.add(c)
+                    yield RepairNode(len(nodes.arr) - 1, c, _rect(origin, d, c), k, "bridge")
+        if unresolved == 0:
+            break
+    yield RepairStats(
+        nodes=len(nodes.arr) - len(cells),
+        level=k_used,
+        radius_m=float(radius),
+        components_before=before,
+        components_after=_split(nodes, fine_blocked.shape, meets, ~fine_blocked),
+        narrowest_passage_m=narrowest,
+        unresolved=unresolved,
+        wall_s=time.perf_counter() - t0,
+    )
+
+
+@dataclass(frozen=True)
+class Gap:
+    """The widest water passage joining two points.
+
+    Attributes
+    ----------
+    width_m : float
+        Its narrowest width in m (twice the least distance to land along the best path);
+        0 when the points lie in different water bodies.
+    where : tuple of float
+        ``(x, y)`` in m of that narrowest place (nan when there is none).
+    """
+
+    width_m: float
+    where: tuple[float, float]
+
+
+def narrowest_gap(m: Map, a: Sequence[float], b: Sequence[float], resolution: float) -> Gap:
+    """The bottleneck of the free water between two points (the passage a vessel would need).
+
+    Among all water paths from ``a`` to ``b``, the one whose least distance to land is the
+    largest; that distance, doubled, is the narrowest width the vessel must pass.  Computed
+    on a raster of cell side ``resolution`` by bisection over the distance transform.
+
+    Parameters
+    ----------
+    m : Map
+        The map.
+    a, b : (2,) sequence of float
+        The two points in m.
+    resolution : float
+        Raster cell side in m.
+
+    Returns
+    -------
+    Gap
+    """
+    xmin, ymin, xmax, ymax = m.bounds
+    nx, ny = max(2, math.ceil((xmax - xmin) / resolution)), max(2, math.ceil((ymax - ymin) / resolution))
+    xs = xmin + (np.arange(nx) + 0.5) * (xmax - xmin) / nx
+    ys = ymin + (np.arange(ny) + 0.5) * (ymax - ymin) / ny
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    water = m.is_free(X, Y)
+    h = ((xmax - xmin) / nx, (ymax - ymin) / ny)
+    dist = ndimage.distance_transform_edt(np.pad(water, 1), sampling=h)[1:-1, 1:-1]
+
+    def cell(p: Sequence[float]) -> tuple[int, int]:
+        return min(max(int((p[0] - xmin) / h[0]), 0), nx - 1), min(max(int((p[1] - ymin) / h[1]), 0), ny - 1)
+
+    ca, cb = cell(a), cell(b)
+
+    def joined(t: float) -> tuple[bool, np.ndarray]:
+        lab, _ = ndimage.label(dist >= t)
+        return bool(lab[ca] > 0 and lab[ca] == lab[cb]), lab
+
+    lo, hi = 0.0, float(min(dist[ca], dist[cb]))
+    if not joined(1e-12)[0]:
+        return Gap(0.0, (math.nan, math.nan))
+    if joined(hi)[0]:  # the narrowest place is an end point itself (the one nearer to land)
+        i, j = ca if dist[ca] <= dist[cb] else cb
+        return Gap(2.0 * hi, (float(xs[i]), float(ys[j])))
+    while hi - lo > 0.05 * min(h):
+        mid = 0.5 * (lo + hi)
+        if joined(mid)[0]:
+            lo = mid
+        else:
+            hi = mid
+    # the narrowest place: a cell of the region joined at ``lo`` that is gone at ``hi``, beside a's side
+    lab_lo = joined(lo)[1]
+    region = lab_lo == lab_lo[ca]
+    lab_hi = joined(hi)[1]
+    gone = region & (dist < hi)
+    if lab_hi[ca] > 0:
+        beside = gone & ndimage.binary_dilation(lab_hi == lab_hi[ca], structure=np.ones((3, 3), dtype=bool))
+        gone = beside if beside.any() else gone
+    cand = np.argwhere(gone) if gone.any() else np.argwhere(region)
+    i, j = cand[np.argmax(dist[cand[:, 0], cand[:, 1]])]
+    return Gap(2.0 * lo, (float(xs[i]), float(ys[j])))
