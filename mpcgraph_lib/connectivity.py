@@ -293,6 +293,17 @@ def _bridge(
     return out
 
 
+def _passage_width(
+    m: Map, path: list[tuple[int, int]], origin: tuple[float, float], d: tuple[float, float], radius: float
+) -> float:
+    """Narrowest water width (m) between the ends of a bridge path, measured in a window around it."""
+    xy = np.array([[origin[0] + (i + 0.5) * d[0], origin[1] + (j + 0.5) * d[1]] for i, j in path])
+    pad = 4 * max(d) + 2 * radius
+    lo, hi = xy.min(axis=0) - pad, xy.max(axis=0) + pad
+    res = max(min(d) / 4, float(np.max(hi - lo)) / 400)
+    return narrowest_gap(m, xy[0], xy[-1], res, window=(lo[0], lo[1], hi[0], hi[1])).width_m
+
+
 def _rect(origin: tuple[float, float], d: tuple[float, float], c: Cells) -> np.ndarray:
     x0, y0 = origin
     return np.array([x0 + c[0] * d[0], y0 + c[1] * d[1], x0 + c[2] * d[0], y0 + c[3] * d[1]])
@@ -359,7 +370,10 @@ def repair_steps(
     x0, y0 = origin
     nx, ny = blocked.shape
     k_need = math.sqrt(2.0) * max(cell_size) / max(radius - clearance, 1e-12)
-    levels = [1]
+    k0 = 1  # a bridge's two-cell domino must fit under max_side
+    while max_side * k0 < 2 * max(cell_size) * (1 - 1e-9):
+        k0 *= 2
+    levels = [k0]
     while levels[-1] < k_need and (2 * levels[-1]) ** 2 * nx * ny <= MAX_REPAIR_CELLS:
         levels.append(2 * levels[-1])
     pts = [np.asarray(p, dtype=float).reshape(2) for p in points]
@@ -406,8 +420,7 @@ def repair_steps(
                 if path is None:
                     unresolved += 1
                     break
-                centres = np.array([[x0 + (i + 0.5) * d[0], y0 + (j + 0.5) * d[1]] for i, j in path])
-                width = 2.0 * float(np.min(shapely.distance(m.free.boundary, shapely.points(centres))))
+                width = _passage_width(m, path, origin, d, radius)
                 narrowest = width if narrowest is None else min(narrowest, width)
                 for c in _bridge(path, grid, rng, max_cells):
                     nodes.add(c)
@@ -443,7 +456,13 @@ class Gap:
     where: tuple[float, float]
 
 
-def narrowest_gap(m: Map, a: Sequence[float], b: Sequence[float], resolution: float) -> Gap:
+def narrowest_gap(
+    m: Map,
+    a: Sequence[float],
+    b: Sequence[float],
+    resolution: float,
+    window: tuple[float, float, float, float] | None = None,
+) -> Gap:
     """The bottleneck of the free water between two points (the passage a vessel would need).
 
     Among all water paths from ``a`` to ``b``, the one whose least distance to land is the
@@ -458,19 +477,22 @@ def narrowest_gap(m: Map, a: Sequence[float], b: Sequence[float], resolution: fl
         The two points in m.
     resolution : float
         Raster cell side in m.
+    window : (4,) tuple of float, optional
+        Look only at the water inside ``[xmin, ymin, xmax, ymax]`` (m); default the map.
 
     Returns
     -------
     Gap
     """
-    xmin, ymin, xmax, ymax = m.bounds
+    xmin, ymin, xmax, ymax = m.bounds if window is None else window
     nx, ny = max(2, math.ceil((xmax - xmin) / resolution)), max(2, math.ceil((ymax - ymin) / resolution))
     xs = xmin + (np.arange(nx) + 0.5) * (xmax - xmin) / nx
     ys = ymin + (np.arange(ny) + 0.5) * (ymax - ymin) / ny
     X, Y = np.meshgrid(xs, ys, indexing="ij")
     water = m.is_free(X, Y)
     h = ((xmax - xmin) / nx, (ymax - ymin) / ny)
-    dist = ndimage.distance_transform_edt(np.pad(water, 1), sampling=h)[1:-1, 1:-1]
+    pad = np.pad(water, 1) if window is None else np.pad(water, 1, mode="edge")  # a window's edge is not land
+    dist = ndimage.distance_transform_edt(pad, sampling=h)[1:-1, 1:-1]
 
     def cell(p: Sequence[float]) -> tuple[int, int]:
         return min(max(int((p[0] - xmin) / h[0]), 0), nx - 1), min(max(int((p[1] - ymin) / h[1]), 0), ny - 1)

@@ -908,15 +908,3 @@ def _edge_data(rects: np.ndarray, pairs: np.ndarray, gamma: float) -> tuple[np.n
         return pairs, np.zeros(0), np.zeros((0, 4)), np.zeros((0, 2))
     cost, o, ref = edge_cost(rects[pairs[:, 0]], rects[pairs[:, 1]], gamma)
     return pairs, cost, o, ref
-
-
-# Names used by ``plotting.node_generation_steps`` until Fig. 2 is drawn from node_generation().
-_Grid = CellGrid
-_rasterise = rasterise
-_grow_square = grow_square
-
-
-def _expand(g: CellGrid, c: tuple[int, int, int, int], first_axis: int, max_x: int, max_y: int) -> tuple[int, ...]:
-    for axis in (first_axis, 1 - first_axis):
-        c = expand_along(g, c, axis, (max_x, max_y)[axis])
-    return c

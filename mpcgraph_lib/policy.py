@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import shapely
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra, shortest_path
 
@@ -282,6 +283,12 @@ def _unreachable(graph: NeighborhoodGraph, m: Map | None, start: np.ndarray, goa
     res = max(min(graph.params.delta_resolved / 2, need / 4), max(xmax - xmin, ymax - ymin) / 1500)
     gap = narrowest_gap(m, start, goal, res)
     if gap.width_m == 0:
+        water = getattr(m.free, "geoms", [m.free])
+        if any(w.covers(shapely.Point(*start)) and w.covers(shapely.Point(*goal)) for w in water):
+            return (
+                f"{what}: no water passage at least {need:.3g} m wide joins start and goal; "
+                f"the narrowest gap on the best path is narrower than {res:.3g} m"
+            )
         return f"{what}: no water joins them (they lie in separate bodies of water)"
     at = f"the narrowest gap on the best path is {gap.width_m:.3g} m at ({gap.where[0]:.1f}, {gap.where[1]:.1f})"
     if gap.width_m < need:

@@ -14,7 +14,16 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
-from ..graph import GraphConfig, NeighborhoodGraph, edge_cost
+from ..graph import (
+    Expansion,
+    GraphConfig,
+    GridReady,
+    NeighborhoodGraph,
+    Sample,
+    SeedSquare,
+    edge_cost,
+    node_generation,
+)
 from ..maps import Map
 from .maps import draw_map, draw_rects, map_figure
 from .panels import draw_route, draw_start_goal, draw_targets, outside_legend, panel_title, route_legend, targets_legend
@@ -121,7 +130,6 @@ def node_generation_steps(
     -------
     NodeGenerationSteps
     """
-    from ..graph import Expansion, GridReady, Sample, SeedSquare, node_generation
 
     if pick not in ("visible", "first"):
         raise ValueError(f"pick must be 'visible' or 'first', got {pick!r}")

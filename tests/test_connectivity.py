@@ -1,0 +1,131 @@
+"""Connectivity: the repair phase joins start and goal wherever water the vessel fits joins them.
+
+Maps are made in code: the workspace polygon *is* the water (two basins and a channel), so
+the water's shape, and the narrowest passage on the way, is known exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mapdocs import collection, feature
+
+from mpcgraph_lib import connectivity, graph, maps, policy
+from mpcgraph_lib.errors import PlanningError
+from mpcgraph_lib.scenarios import get_scenario
+from mpcgraph_lib.vessels import load_vessel
+
+
+def water_map(water, delta: float, max_side: float, name: str = "water"):
+    """A map whose workspace is the given water polygon (no obstacles)."""
+    coords = json.loads(json.dumps(shapely.geometry.mapping(shapely.geometry.polygon.orient(water, 1.0))))
+    doc = collection(
+        feature("workspace", coords["coordinates"]), name=name, graph_defaults={"delta": delta, "max_side": max_side}
+    )
+    return maps.map_from_geojson(doc)
+
+
+def basins_and_channel(a, b, radius: float, width: float):
+    """Two square basins of half-side ``radius`` around a and b, joined by a straight channel ``width`` wide."""
+    ba = shapely.box(a[0] - radius, a[1] - radius, a[0] + radius, a[1] + radius)
+    bb = shapely.box(b[0] - radius, b[1] - radius, b[0] + radius, b[1] + radius)
+    channel = shapely.LineString([a, b]).buffer(width / 2, cap_style="flat")
+    return shapely.union_all([ba, bb, channel])
+
+
+def route_is_sound(m, g, pol) -> None:
+    """Every route node lies in the water and consecutive route rectangles overlap with positive area."""
+    rects = pol.rects[pol.route]
+    boxes = shapely.box(rects[:, 0], rects[:, 1], rects[:, 2], rects[:, 3])
+    assert np.all(shapely.covered_by(boxes, m.workspace))
+    assert not np.any(shapely.intersects(boxes, m.obstacles))
+    for a, b in zip(boxes[:-1], boxes[1:]):
+        assert a.intersection(b).area > 0
+
+
+# a 45-degree channel 3 m wide on a 2 m grid: its cells touch only at corners
+DIAGONAL = basins_and_channel((7.0, 7.0), (33.0, 33.0), 5.0, 3.0)
+START, GOAL = (7.0, 7.0), (33.0, 33.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_diagonal_channel_fails_without_the_repair_and_passes_with_it(seed):
+    m = water_map(DIAGONAL, delta=2.0, max_side=8.0, name="diagonal-channel")
+    paper = graph.build_graph(m, graph.config_for_map(m, repair=False, vessel_width=1.0), seed, points=(START, GOAL))
+    assert paper.repair is None
+    with pytest.raises(PlanningError, match=r"without the repair phase .*water at least 1 m wide"):
+        policy.plan(paper, START, GOAL, m)
+    g = graph.build_graph(m, graph.config_for_map(m, vessel_width=1.0), seed, points=(START, GOAL))
+    assert g.repair.nodes > 0 and g.repair.level > 1  # only a finer grid passes the narrows
+    assert g.repair.components_after == 1 and g.repair.unresolved == 0
+    np.testing.assert_array_equal(g.rects[: g.n_sampled], paper.rects)  # the paper's phase is untouched
+    route_is_sound(m, g, policy.plan(g, START, GOAL, m))
+    assert 2.0 < g.repair.narrowest_passage_m <= 3.0 + 1e-9
+
+
+def test_too_narrow_water_names_the_gap():
+    """The vessel needs 4 m and the channel is 3 m wide: the error says so and points into the channel."""
+    m = water_map(DIAGONAL, delta=2.0, max_side=8.0, name="diagonal-channel")
+    g = graph.build_graph(m, graph.config_for_map(m, vessel_width=4.0), 0, points=(START, GOAL))
+    with pytest.raises(PlanningError, match=r"no water passage at least 4 m wide joins start and goal") as err:
+        policy.plan(g, START, GOAL, m)
+    msg = str(err.value)
+    w, x, y = (float(v) for v in re.search(r"is ([\d.]+) m at \(([\d.-]+), ([\d.-]+)\)", msg).groups())
+    assert abs(w - 3.0) < 0.3
+    assert shapely.LineString([(12, 12), (28, 28)]).distance(shapely.Point(x, y)) < 1.6
+
+
+def test_narrowest_gap_measures_the_channel():
+    m = water_map(DIAGONAL, delta=2.0, max_side=8.0)
+    gap = connectivity.narrowest_gap(m, START, GOAL, 0.1)
+    assert abs(gap.width_m - 3.0) < 0.2
+    strip = water_map(shapely.box(0, 0, 15, 5), 1.0, 4.0)  # a 5 m wide strip: its width, wherever on the mid-line
+    assert abs(connectivity.narrowest_gap(strip, (2.5, 2.5), (12.5, 2.5), 0.1).width_m - 5.0) < 0.3
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_pearl_harbor_every_seed_connects_the_differential_scenario(seed, builtin_map):
+    sc = get_scenario("differential")
+    m, v = builtin_map("pearl-harbor"), load_vessel(sc.vessel)
+    cfg = graph.config_for_map(m, vessel=v, vessel_width=max(v.beam, 2 * sc.mpc.margin[0]), **sc.graph)
+    g = graph.build_graph(m, cfg, seed, points=(sc.start[:2], sc.goal))
+    route_is_sound(m, g, policy.plan(g, sc.start[:2], sc.goal, m))
+
+
+@st.composite
+def channel_maps(draw, fits: bool):
+    """Two basins joined by a straight channel at any angle; wide enough for the vessel or not."""
+    delta = 0.5
+    need = draw(st.sampled_from([0.6, 1.0]))
+    ang = draw(st.floats(0, 2 * math.pi))
+    length = draw(st.floats(6, 12))
+    a = np.array([10.0, 10.0]) - length / 2 * np.array([math.cos(ang), math.sin(ang)])
+    b = a + length * np.array([math.cos(ang), math.sin(ang)])
+    width = draw(st.floats(1.05 * need, 2.5)) if fits else draw(st.floats(0.2 * delta, 0.9 * delta))
+    radius = draw(st.floats(1.5, 3.0))
+    water = basins_and_channel(tuple(a.round(3)), tuple(b.round(3)), radius, width)
+    return water_map(water, delta, 4.0), tuple(a.round(3)), tuple(b.round(3)), need, width
+
+
+@settings(max_examples=12)
+@given(channel_maps(fits=True), st.integers(0, 2**16))
+def test_water_the_vessel_fits_always_gives_a_route(case, seed):
+    m, a, b, need, _ = case
+    g = graph.build_graph(m, graph.config_for_map(m, vessel_width=need), seed, points=(a, b))
+    route_is_sound(m, g, policy.plan(g, a, b, m))
+
+
+@settings(max_examples=8)
+@given(channel_maps(fits=False), st.integers(0, 2**16))
+def test_water_too_narrow_names_the_gap(case, seed):
+    m, a, b, need, width = case
+    g = graph.build_graph(m, graph.config_for_map(m, vessel_width=need), seed, points=(a, b))
+    with pytest.raises(PlanningError, match=rf"no water passage at least {need:g} m wide joins start and goal"):
+        policy.plan(g, a, b, m)
