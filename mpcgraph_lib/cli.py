@@ -188,7 +188,7 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     m, g = _build_graph_from_args(args)
     s, r = g.stopping, g.repair
     print(
-        f"{m.name}: {g.n_nodes} nodes, {len(g.edges)} edges; stopped after {s.failures_in_a_row} "
+        f"{m.name}: {g.n_nodes} nodes ({_graph_scale(g)}), {len(g.edges)} edges; stopped after {s.failures_in_a_row} "
         f"failures in a row (m* = {s.m_required}), {s.samples} samples, {s.wall_s:.3f} s"
     )
     if r is not None:
@@ -200,6 +200,11 @@ def _cmd_graph(args: argparse.Namespace) -> int:
         write_json_atomic(out, g.to_dict())
         print(f"wrote {out}")
     return 0
+
+
+def _graph_scale(g: Any) -> str:
+    p = g.params
+    return f"grid step {p.delta_resolved:.3g} m, largest node side {p.max_side_resolved:.3g} m"
 
 
 def _cmd_route(args: argparse.Namespace) -> int:
@@ -307,8 +312,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     mission = prepare(sc)  # a bad start or goal fails here, before the NMPC is built
     out = prepare_out_dir(out, "summary.json", force=args.force)
     print(
-        f"{sc.name}: {mission.graph.n_nodes} nodes, route of {len(mission.policy.route)} nodes; "
-        f"NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}; method {method}",
+        f"{sc.name}: {mission.graph.n_nodes} nodes ({_graph_scale(mission.graph)}), route of "
+        f"{len(mission.policy.route)} nodes; NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}; method {method}",
         flush=True,
     )
     baseline = prepare_baseline(mission) if check_method(method) == "trajectory" else None

@@ -60,6 +60,8 @@ __all__ = [
     "clearance_radius",
     "build_graph",
     "config_for_map",
+    "derived_settings",
+    "DerivedSettings",
     "required_failures",
     "overlap_pairs",
     "overlap_rect",
@@ -321,7 +323,8 @@ def config_for_map(m: Map, vessel: Any = None, **overrides: Any) -> GraphConfig:
         The map.
     vessel : Vessel, optional
         The vessel: its beam (m) is the ``vessel_width`` unless the map or an override
-        sets one.
+        sets one; for a map without ``graph_defaults`` for ``delta`` and ``max_side`` (and
+        no override of them), both come from :func:`derived_settings`.
     **overrides
         Any :class:`GraphConfig` field.
 
@@ -337,6 +340,10 @@ def config_for_map(m: Map, vessel: Any = None, **overrides: Any) -> GraphConfig:
         )
     if vessel is not None:
         fields["vessel_width"] = float(vessel.beam)
+        given = {k for k, v in overrides.items() if v is not None} | set(defaults)
+        if not {"delta", "max_side"} & given:
+            d = derived_settings(m, vessel)
+            fields.update(delta=d.delta, max_side=d.max_side)
     fields.update(defaults)
     for k, v in overrides.items():
         if k not in GraphConfig.__dataclass_fields__:
@@ -352,6 +359,69 @@ def config_for_map(m: Map, vessel: Any = None, **overrides: Any) -> GraphConfig:
             raise ConfigError(f"map {m.name!r}: graph_defaults: {exc}") from None
         raise
     return cfg
+
+
+@dataclass(frozen=True)
+class DerivedSettings:
+    """Grid step and largest node side derived from a map and a vessel.
+
+    Attributes
+    ----------
+    delta : float
+        Expansion step in m.
+    max_side : float
+        Largest node side in m.
+    narrowest_passage_m : float
+        Width in m of the narrowest passage that splits the water into two large parts
+        (at least ``(4 L)^2`` each, L the vessel length); the extent when none does.
+    """
+
+    delta: float
+    max_side: float
+    narrowest_passage_m: float
+
+
+def derived_settings(m: Map, vessel: Any) -> DerivedSettings:
+    """The grid step and largest node side for a map without ``graph_defaults``.
+
+    ``delta`` is a third of the narrowest passage between large parts of the water (so that
+    it is at least three cells wide on the sampling grid), at most 1 % of the longer
+    workspace side and at least half the vessel's beam; ``max_side`` is 20 % of the longer
+    side but at least four vessel lengths and four cells.  The narrowest passage comes from
+    the distance transform of the water on a 500-cell raster: the least distance to land at
+    which the water first falls apart into two parts of at least ``(4 L)^2``, doubled.
+
+    Parameters
+    ----------
+    m : Map
+        The map (m).
+    vessel : Vessel
+        The vessel (``length`` and ``beam`` in m).
+
+    Returns
+    -------
+    DerivedSettings
+    """
+    from scipy import ndimage
+
+    xmin, ymin, xmax, ymax = m.bounds
+    extent = max(xmax - xmin, ymax - ymin)
+    h = extent / 500
+    xs = xmin + (np.arange(max(2, math.ceil((xmax - xmin) / h))) + 0.5) * h
+    ys = ymin + (np.arange(max(2, math.ceil((ymax - ymin) / h))) + 0.5) * h
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    dist = ndimage.distance_transform_edt(np.pad(m.is_free(X, Y), 1), sampling=h)[1:-1, 1:-1]
+    big = (4 * vessel.length) ** 2 / h**2  # cells
+    narrowest = extent
+    for t in np.geomspace(h, max(float(dist.max()), 2 * h), 40):
+        lab, n = ndimage.label(dist >= t)
+        sizes = np.bincount(lab.ravel())[1:]
+        if np.count_nonzero(sizes >= big) > 1:
+            narrowest = 2 * float(t)
+            break
+    delta = max(min(0.01 * extent, narrowest / 3), vessel.beam / 2)
+    max_side = max(0.2 * extent, 4 * vessel.length, 4 * delta)
+    return DerivedSettings(float(delta), float(max_side), narrowest)
 
 
 class ReadByKey:

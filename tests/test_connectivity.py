@@ -129,3 +129,18 @@ def test_water_too_narrow_names_the_gap(case, seed):
     g = graph.build_graph(m, graph.config_for_map(m, vessel_width=need), seed, points=(a, b))
     with pytest.raises(PlanningError, match=rf"no water passage at least {need:g} m wide joins start and goal"):
         policy.plan(g, a, b, m)
+
+
+def test_settings_derived_from_map_and_vessel_unless_the_map_has_them(vessel):
+    v = vessel("fully-actuated")
+    coords = json.loads(json.dumps(shapely.geometry.mapping(shapely.geometry.polygon.orient(DIAGONAL, 1.0))))
+    bare = maps.map_from_geojson(collection(feature("workspace", coords["coordinates"]), name="bare"))
+    d = graph.derived_settings(bare, v)
+    assert abs(d.narrowest_passage_m - 3.0) < 0.3  # the channel between the two basins
+    assert v.beam / 2 <= d.delta <= min(d.narrowest_passage_m / 3, 0.01 * 38.0) + 1e-12
+    assert d.max_side >= 4 * v.length
+    cfg = graph.config_for_map(bare, vessel=v)
+    assert (cfg.delta, cfg.max_side, cfg.vessel_width) == (d.delta, d.max_side, v.beam)
+    assert graph.config_for_map(bare, vessel=v, delta=0.5).delta == 0.5  # an override wins
+    withdefaults = water_map(DIAGONAL, delta=2.0, max_side=8.0)
+    assert (graph.config_for_map(withdefaults, vessel=v).delta, graph.config_for_map(withdefaults).delta) == (2.0, 2.0)
