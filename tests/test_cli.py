@@ -292,3 +292,27 @@ def test_console_script_reports_a_user_error_without_traceback(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("mpcgraph route: error:") and "'atlantis'" in lines[0]
     assert proc.stdout == ""
     assert not out.exists()
+
+
+def test_no_repair_builds_the_papers_graph_and_route_says_why_it_fails(tmp_path, capsys):
+    """A diagonal narrows (cells touch only at corners): --no-repair cannot route, the default can."""
+    import shapely
+
+    water = shapely.union_all(
+        [shapely.box(2, 2, 12, 12), shapely.box(28, 28, 38, 38), shapely.LineString([(7, 7), (33, 33)]).buffer(1.5)]
+    )
+    ring_xy = [list(c) for c in shapely.geometry.polygon.orient(water, 1.0).exterior.coords]
+    path = write_json(
+        tmp_path / "narrows.geojson",
+        collection(feature("workspace", [ring_xy]), name="narrows", graph_defaults={"delta": 2.0, "max_side": 8.0}),
+    )
+    out = tmp_path / "graph.json"
+    assert run(["graph", "--map", str(path), "--no-repair", "--out", str(out)]) == 0
+    assert "repair" not in json.loads(out.read_text())
+    assert run(["graph", "--map", str(path), "--out", str(out), "--force"]) == 0
+    rep = json.loads(out.read_text())["repair"]
+    assert rep["nodes"] > 0 and rep["components_after"] == 1 and "repair phase" in capsys.readouterr().out
+    route = ["route", "--map", str(path), "--start", "7,7", "--goal", "33,33"]
+    assert run(route) == 0
+    capsys.readouterr()
+    assert_user_error(capsys, run(route + ["--no-repair"]), "without the repair phase")
