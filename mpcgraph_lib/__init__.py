@@ -5,6 +5,9 @@ Topic modules (import them directly):
 ``vessels``    Fossen 3-DOF model and vessel files
 ``maps``       GeoJSON maps, validation, free-space queries
 ``graph``      the sparse neighborhood graph of rectangles (eqs. 13, 14)
+``graphconfig`` the graph's settings, the stopping rule, settings derived from a map
+``cellgrid``   the cell grid rectangles live on (rasterising, growing, overlaps)
+``connectivity`` the repair phase joining the graph's components; the narrowest gap
 ``policy``     goal square, Dijkstra policy, route, target frames
 ``terminal``   LQR terminal cost and region (Chen–Allgöwer)
 ``ocp``        the NMPC problem: settings and transcription

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Generator, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -367,15 +367,8 @@ def repair_steps(
     rng = np.random.default_rng([int(seed), 0x5EED])
     parts = eroded_water(m, radius)
     nodes = _Nodes(cells)
-    x0, y0 = origin
     nx, ny = blocked.shape
-    k_need = math.sqrt(2.0) * max(cell_size) / max(radius - clearance, 1e-12)
-    k0 = 1  # a bridge's two-cell domino must fit under max_side
-    while max_side * k0 < 2 * max(cell_size) * (1 - 1e-9):
-        k0 *= 2
-    levels = [k0]
-    while levels[-1] < k_need and (2 * levels[-1]) ** 2 * nx * ny <= MAX_REPAIR_CELLS:
-        levels.append(2 * levels[-1])
+    levels = _refinement_levels(max_side, cell_size, radius - clearance, nx * ny)
     pts = [np.asarray(p, dtype=float).reshape(2) for p in points]
     water = _Water(m, origin, cell_size, blocked, parts, clearance)
     fine_blocked, meets = water.level(1)
@@ -396,20 +389,8 @@ def repair_steps(
         unresolved = 0
         for pi, part in enumerate(parts):
             adm = meets[pi] & ~fine_blocked
-            for p in pts:  # a required point in this part and in no node: a node seeded in its cell
-                if not part.contains(shapely.Point(*p)):
-                    continue
-                i = min(max(int((p[0] - x0) / d[0]), 0), shape[0] - 1)
-                j = min(max(int((p[1] - y0) / d[1]), 0), shape[1] - 1)
-                if nodes.owner(shape)[i, j] >= 0:
-                    continue
-                sq = grow_square(grid, i, j, 0, 0)
-                if sq is None:
-                    unresolved += 1
-                    continue
-                c = _grow(grid, sq, rng, max_cells)
-                nodes.add(c)
-                yield RepairNode(len(nodes.arr) - 1, c, _rect(origin, d, c), k, "cover")
+            inside = [p for p in pts if part.contains(shapely.Point(*p))]
+            unresolved += yield from _cover(inside, nodes, grid, rng, max_cells, origin, d, k)
             while True:
                 own = nodes.owner(shape)
                 labs, counts = np.unique(own[adm & (own >= 0)], return_counts=True)
@@ -437,6 +418,51 @@ def repair_steps(
         unresolved=unresolved,
         wall_s=time.perf_counter() - t0,
     )
+
+
+def _refinement_levels(max_side: float, cell_size: tuple[float, float], margin: float, n_cells: int) -> list[int]:
+    """Grid refinement factors the repair tries in turn (powers of two).
+
+    The first lets a bridge's two-cell domino fit under ``max_side``; refinement goes on
+    until a cell's diagonal fits within ``margin`` (m, the clearance need beyond the
+    rasterisation's clearance) or the refined grid would exceed ``MAX_REPAIR_CELLS``.
+    """
+    k_need = math.sqrt(2.0) * max(cell_size) / max(margin, 1e-12)
+    k0 = 1
+    while max_side * k0 < 2 * max(cell_size) * (1 - 1e-9):
+        k0 *= 2
+    levels = [k0]
+    while levels[-1] < k_need and (2 * levels[-1]) ** 2 * n_cells <= MAX_REPAIR_CELLS:
+        levels.append(2 * levels[-1])
+    return levels
+
+
+def _cover(
+    pts: list[np.ndarray],
+    nodes: _Nodes,
+    grid: CellGrid,
+    rng: np.random.Generator,
+    max_cells: tuple[int, int],
+    origin: tuple[float, float],
+    d: tuple[float, float],
+    k: int,
+) -> Generator[RepairNode, None, int]:
+    """Seed a node in the cell of every point (m) that no node holds; returns how many could not be."""
+    shape = grid.blocked.shape
+    missed = 0
+    for p in pts:
+        i = min(max(int((p[0] - origin[0]) / d[0]), 0), shape[0] - 1)
+        j = min(max(int((p[1] - origin[1]) / d[1]), 0), shape[1] - 1)
+        if nodes.owner(shape)[i, j] >= 0:
+            continue
+        sq = grow_square(grid, i, j, 0, 0)
+        if sq is None:
+            missed += 1
+            continue
+        c = _grow(grid, sq, rng, max_cells)
+        nodes.add(c)
+        yield RepairNode(len(nodes.arr) - 1, c, _rect(origin, d, c), k, "cover")
+    return missed
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,6 @@ PRIVATE_USES: dict[tuple[str, str, str], str] = {}
 
 #: Modules still over the limit, with the reason.
 LONG_MODULES: dict[str, str] = {
-    "mpcgraph_lib.graph": "node generation, repair and the typed results in one module (graph owner)",
 }
 
 
