@@ -25,7 +25,16 @@ from .ocp import MPCConfig
 from .trajectory import TrajectoryConfig
 from .vessels import Vessel
 
-__all__ = ["Scenario", "SCENARIOS", "get_scenario", "custom_scenario", "mpc_weights", "SeedSpread", "median_graph_seed"]
+__all__ = [
+    "Scenario",
+    "SCENARIOS",
+    "get_scenario",
+    "custom_scenario",
+    "mpc_weights",
+    "SeedSpread",
+    "median_graph_seed",
+    "scenario_graph",
+]
 
 
 @dataclass(frozen=True)
@@ -91,7 +100,7 @@ SCENARIOS: dict[str, Scenario] = {
         vessel="fully-actuated",
         start=(3.0, 3.0, float(np.pi / 4)),
         goal=(37.0, 37.0),
-        graph_seed=3,
+        graph_seed=11,
         mpc=MPCConfig(horizon=20, dt=0.1, Q=(1.0, 1.0, 1.0, 0.1, 0.1, 0.1), terminal="lqr"),
         t_max=150.0,
         description="Paper Sec. V.A: fully actuated CyberShip II (4 thrusters) on the four-obstacle arena",
@@ -102,7 +111,7 @@ SCENARIOS: dict[str, Scenario] = {
         vessel="differential",
         start=(118.0, 12.0, float(np.pi / 2)),
         goal=(170.0, 100.0),
-        graph_seed=16,
+        graph_seed=5,
         mpc=MPCConfig(
             horizon=40,
             dt=0.25,
@@ -245,16 +254,12 @@ def median_graph_seed(scenario: Scenario, seeds: Any = None) -> SeedSpread:
     import networkx as nx
 
     from .errors import PlanningError
-    from .graph import build_graph, config_for_map
-    from .maps import load_map
     from .policy import plan
 
     seeds = tuple(int(s) for s in (range(SEED_CANDIDATES) if seeds is None else seeds))
-    m = load_map(scenario.map)
-    cfg = config_for_map(m, **scenario.graph)
     nodes, routes, comps = [], [], []
     for seed in seeds:
-        g = build_graph(m, cfg, seed)
+        m, _, g = scenario_graph(scenario, seed)
         nodes.append(g.n_nodes)
         comps.append(nx.number_connected_components(g.to_networkx()))
         try:
@@ -265,3 +270,54 @@ def median_graph_seed(scenario: Scenario, seeds: Any = None) -> SeedSpread:
     if not ok:
         raise ConfigError(f"no seed of {list(seeds)} connects the start and goal of scenario {scenario.name!r}")
     return SeedSpread(seeds, tuple(nodes), tuple(routes), tuple(comps), ok[(len(ok) - 1) // 2][1])
+
+
+def graph_config(scenario: Scenario) -> tuple[Any, Any]:
+    """The map and graph settings of a scenario, as its missions use them.
+
+    The map's settings (:func:`~mpcgraph_lib.graph.config_for_map`) with the vessel and the
+    scenario's ``graph`` overrides; the repair phase joins water the vessel fits: its beam,
+    or the NMPC's rectangle margin (m) on both sides if wider.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    m : Map
+    config : GraphConfig
+    """
+    from .graph import config_for_map
+    from .maps import load_map
+    from .vessels import load_vessel
+
+    m = load_map(scenario.map)
+    v = load_vessel(scenario.vessel)
+    need = {"vessel_width": max(v.beam, 2 * scenario.mpc.margin[0])}
+    return m, config_for_map(m, vessel=v, **{**need, **scenario.graph})
+
+
+def scenario_graph(scenario: Scenario, seed: int | None = None) -> tuple[Any, Any, Any]:
+    """The map, graph settings and graph of a scenario, built as its missions build them.
+
+    Settings from :func:`graph_config`; the repair phase also covers the start and goal.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Map, vessel, graph settings, start (x, y in m, psi in rad) and goal (x, y in m).
+    seed : int, optional
+        Sampler seed (default: the scenario's ``graph_seed``).
+
+    Returns
+    -------
+    m : Map
+    config : GraphConfig
+    graph : NeighborhoodGraph
+    """
+    from .graph import build_graph
+
+    m, cfg = graph_config(scenario)
+    seed = scenario.graph_seed if seed is None else seed
+    return m, cfg, build_graph(m, cfg, seed=seed, points=(tuple(scenario.start[:2]), tuple(scenario.goal)))

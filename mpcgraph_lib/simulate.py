@@ -24,12 +24,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from .errors import ConfigError
-from .graph import NeighborhoodGraph, build_graph, config_for_map
-from .maps import Map, load_map
+from .graph import NeighborhoodGraph
+from .maps import Map
 from .mpc import MPCResult, NodeMPC, WarmStart
 from .noise import MAX_SNR_DB, NOISE_POWER, ActuatorNoise
 from .policy import Policy, plan
-from .scenarios import Scenario
+from .scenarios import Scenario, scenario_graph
 from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
 from .vessels import CASADI, Vessel, discrete_step, error_state, load_vessel
 
@@ -230,13 +230,9 @@ def prepare(scenario: Scenario) -> Mission:
     MpcGraphError
         Bad map, vessel, settings, or an impossible start/goal.
     """
-    m = load_map(scenario.map)
+    m, _, g = scenario_graph(scenario)
     v = load_vessel(scenario.vessel)
     sx, sy, spsi = scenario.start
-    # the repair phase joins water the vessel fits: its beam, or the NMPC's rectangle margin on both sides
-    need = {"vessel_width": max(v.beam, 2 * scenario.mpc.margin[0])}
-    cfg = config_for_map(m, vessel=v, **{**need, **scenario.graph})
-    g = build_graph(m, cfg, seed=scenario.graph_seed, points=((sx, sy), scenario.goal))
     pol = plan(g, (sx, sy), scenario.goal, m)
     Q, R = scenario.mpc.weights(v)
     term: TerminalIngredients | None = None

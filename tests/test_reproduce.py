@@ -32,7 +32,13 @@ EXPECTED = {
     "06_differential_pearl_harbor": ["fig09d_trajectory.png", "fig09e_forces.png", "fig09f_speeds.png"],
     "07_differential_monte_carlo": ["fig10a_mc_trajectories.png", "fig10b_noisy_vs_nominal.png", "fig10c_forces.png"],
     "08_robustness_curves": ["robustness_snr.png", "robustness_snr.md"],
-    "09_your_own_harbour": ["harbour_components.png", "harbour_route.png", "harbour_nominal.png", "harbour_study.png"],
+    "09_your_own_harbour": [
+        "harbour_components.png",
+        "harbour_repaired.png",
+        "harbour_route.png",
+        "harbour_nominal.png",
+        "harbour_study.png",
+    ],
     "10_trajectory_baseline": ["baseline_success_vs_snr.png", "baseline_comparison.md"],
     "11_results": ["results.md"],
 }
