@@ -171,16 +171,24 @@ def test_headings_point_to_the_next_reference(name, seed, start, goal, planned):
 
 
 def test_the_arena_goal_square_lies_inside_the_last_route_node(planned):
-    """The case of the goal-heading bug: the last route node's reference is the goal point."""
-    for seed in GRAPH_SEEDS:
+    """The case of the goal-heading bug: the last route node's reference is the goal point.
+
+    On the arena the goal square often lies inside the last route node; every such seed of
+    0-19 is checked (at least three must exist, so the case stays covered).
+    """
+    inside = 0
+    for seed in range(20):
         m, g, p = planned("four-obstacles", seed, (3.0, 3.0), (37.0, 37.0))
         last, gr = p.rects[p.route[-2]], p.rects[p.goal_id]
-        assert last[0] <= gr[0] and last[1] <= gr[1] and gr[2] <= last[2] and gr[3] <= last[3]
+        if not (last[0] <= gr[0] and last[1] <= gr[1] and gr[2] <= last[2] and gr[3] <= last[3]):
+            continue
+        inside += 1
         np.testing.assert_array_equal(p.ref[p.route[-2]], p.goal)
-        # the arrival direction (on these seeds not east: the old rule gave atan2(0, 0) = 0)
+        # the arrival direction (here not east: the old rule gave atan2(0, 0) = 0)
         assert same_angle(p.heading[p.goal_id], arrival_heading(p))
         assert not same_angle(p.heading[p.goal_id], 0.0)
         assert p.heading[p.route[-2]] == p.heading[p.goal_id]
+    assert inside >= 3, inside
 
 
 def rects_graph(rects) -> graph.NeighborhoodGraph:

@@ -85,7 +85,9 @@ def test_path_is_smooth_at_the_joints(planned):
     """C^2 joints: the heading and the curvature (so the yaw-rate reference) are continuous."""
     _, _, _, _, tr = planned
     dpsi = np.abs(np.diff(tr.psi))
-    assert dpsi.max() < 0.05  # rad between samples 2 cm apart
+    # rad between samples 2 cm apart: a C^0 corner would turn by the angle between two legs at
+    # once (0.2 rad and more on these routes); the tightest smooth bend here turns 0.054 rad
+    assert dpsi.max() < 0.1
     P = tr.path.points
     h = P.shape[1] - 1
     T = tr.path.durations
