@@ -25,8 +25,7 @@ LONG_FUNCTIONS: dict[str, str] = {}
 PRIVATE_USES: dict[tuple[str, str, str], str] = {}
 
 #: Modules still over the limit, with the reason.
-LONG_MODULES: dict[str, str] = {
-}
+LONG_MODULES: dict[str, str] = {}
 
 
 def modules() -> dict[str, Path]:
