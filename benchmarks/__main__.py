@@ -1,7 +1,13 @@
-"""Benchmark table: NMPC solve time and quality per solver, graph building scaling, Monte Carlo throughput.
+"""Benchmark table: NMPC solve time and quality per solver path, graph building scaling, Monte Carlo throughput.
 
-Every ratio compares configurations measured in the same process, one after the other.
-Writes ``benchmarks/results.json``.  Run with ``python -m benchmarks [--quick]``.
+Every ratio compares configurations measured in the same process, one after the other; the
+machine may be shared, so the load average before and after is recorded with the results.
+Per solver path: per-step times of nominal closed-loop missions; at the states of a noisy run,
+each path's plan cost against IPOPT's converged NLP started from the same guess (per-step
+suboptimality and the same-problem speed-up); the time of the closed loop outside the solver;
+Monte Carlo studies (success rates on the same seeds, projected 1000-run study times).  Prints
+every target of issue 14 as met or missed and writes ``benchmarks/results.json``.  Run with
+``python -m benchmarks [--quick]``.
 """
 
 from __future__ import annotations
@@ -20,7 +26,11 @@ from shapely.affinity import translate
 
 from mpcgraph_lib import graph, maps, montecarlo, scenarios, simulate
 from mpcgraph_lib.files import write_json_atomic
-from mpcgraph_lib.mpc import SOLVERS
+from mpcgraph_lib.mpc import SOLVERS, NodeMPC
+
+#: the real-time-iteration solver paths measured against IPOPT
+RTI_PATHS = tuple(s for s in SOLVERS if s != "ipopt")
+VESSELS = ("fully-actuated", "differential")
 
 
 def configurations(base: scenarios.Scenario) -> list[tuple[str, dict]]:
@@ -72,6 +82,107 @@ def nmpc_table(repeats: int) -> list[dict]:
     return rows
 
 
+def with_solver(sc: scenarios.Scenario, solver: str, **changes) -> scenarios.Scenario:
+    """The scenario with another NMPC solver (and other MPC settings)."""
+    return dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, solver=solver, **changes))
+
+
+class MeteredController(simulate.NodeMPCController):
+    """The default controller, adding up the CPU time of its solves."""
+
+    def __init__(self, mission: simulate.Mission) -> None:
+        super().__init__(mission)
+        self.solve_cpu_s = 0.0
+
+    def control(self, x: np.ndarray, node: int):
+        res = super().control(x, node)
+        self.solve_cpu_s += res.solve_cpu_s
+        return res
+
+
+def noisy_run(name: str, seed: int, snr: float) -> tuple[simulate.Mission, simulate.Run, dict]:
+    """A noisy run with the scenario's default solver, and the time per step outside the solver
+    (wall time, and CPU time of this thread)."""
+    sc = scenarios.get_scenario(name)
+    mission = simulate.prepare(sc)
+    noise = simulate.ActuatorNoise.for_scenario(sc, snr)
+    simulate.run_mission(mission, seed=seed, noise=noise, record_predictions=False, t_max=2.0)  # warm caches
+    ctrl = MeteredController(mission)
+    t0, c0 = time.perf_counter(), time.thread_time()
+    run = simulate.run_mission(mission, seed=seed, noise=noise, record_predictions=False, controller=ctrl)
+    wall_ms, cpu_ms = (time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3
+    loop = {
+        "solver": sc.mpc.solver,
+        "seed": seed,
+        "snr": snr,
+        "steps": run.steps,
+        "reason": run.reason,
+        "wall_ms_per_step": wall_ms / run.steps,
+        "solver_ms_per_step": float(np.sum(run.solve_ms)) / run.steps,
+        "outside_ms_per_step": (wall_ms - float(np.sum(run.solve_ms))) / run.steps,
+        "cpu_ms_per_step": cpu_ms / run.steps,
+        "solver_cpu_ms_per_step": ctrl.solve_cpu_s * 1e3 / run.steps,
+        "outside_cpu_ms_per_step": (cpu_ms - ctrl.solve_cpu_s * 1e3) / run.steps,
+    }
+    return mission, run, loop
+
+
+def replay(mission: simulate.Mission, run: simulate.Run, path: str, ipopt: NodeMPC, stride: int = 2) -> dict:
+    """At every state of ``run`` the path's plan (carrying its own warm start, as in a closed
+    loop), and at every ``stride``-th state IPOPT's converged NLP from the same starting guess:
+    relative suboptimality of the plan's cost and the solve times of both."""
+    sc = mission.scenario
+    mpc = NodeMPC(mission.vessel, with_solver(sc, path).mpc, mission.terminal)
+    ctrl = simulate.NodeMPCController(dataclasses.replace(mission, mpc=mpc))
+    pol = mission.policy
+    rel, t_path, t_ipopt, cpu_path, cpu_ipopt, skipped = [], [], [], [], [], 0
+    for k, (x, node) in enumerate(zip(run.X[:-1], run.node)):
+        before = ctrl.warm
+        a = ctrl.control(x, int(node))
+        if k % stride:
+            continue
+        args = (x, pol.rects[node], pol.ref[node], float(pol.heading[node]))
+        b = ipopt.solve(*args, goal_node=int(node) == pol.goal_id, warm=before)
+        if not (a.success and b.success):
+            skipped += 1
+            continue
+        J_a, J_b = mpc.objective(a.warm), ipopt.objective(b.warm)
+        rel.append((J_a - J_b) / max(abs(J_b), 1e-9))
+        t_path.append(a.solve_s * 1e3)
+        t_ipopt.append(b.solve_s * 1e3)
+        cpu_path.append(a.solve_cpu_s * 1e3)
+        cpu_ipopt.append(b.solve_cpu_s * 1e3)
+    rel_a = np.array(rel)
+    return {
+        "scenario": sc.name,
+        "solver": path,
+        "states": len(rel),
+        "not_solved": skipped,
+        "subopt_median": float(np.median(rel_a)),
+        "subopt_p95": float(np.percentile(rel_a, 95)),
+        "subopt_max": float(np.max(rel_a)),
+        "path_ms_median": float(np.median(t_path)),
+        "ipopt_ms_median": float(np.median(t_ipopt)),
+        "speedup_same_problem": float(np.median(t_ipopt) / np.median(t_path)),
+        "path_cpu_ms_median": float(np.median(cpu_path)),
+        "path_cpu_ms_p90": float(np.percentile(cpu_path, 90)),
+        "path_cpu_ms_max": float(np.max(cpu_path)),
+        "ipopt_cpu_ms_median": float(np.median(cpu_ipopt)),
+        "speedup_same_problem_cpu": float(np.median(cpu_ipopt) / np.median(cpu_path)),
+    }
+
+
+def quality_table(seed: int = 0, snr: float = 1.0, stride: int = 2) -> dict:
+    """Per-step suboptimality and same-problem speed-up of every RTI path, and the loop overhead, on both vessels."""
+    rows, loops = [], []
+    for name in VESSELS:
+        mission, run, loop = noisy_run(name, seed, snr)
+        loops.append({"scenario": name, **loop})
+        ipopt = NodeMPC(mission.vessel, with_solver(mission.scenario, "ipopt").mpc, mission.terminal)
+        rows += [replay(mission, run, path, ipopt, stride) for path in RTI_PATHS]
+    return {"per_step": rows, "loop": loops}
+
+
 def tiled_map(base: maps.Map, k: int) -> maps.Map:
     """The arena tiled k x k times: k^2 times the area and the obstacles."""
     x0, y0, x1, y1 = base.bounds
@@ -121,93 +232,138 @@ def graph_table(seeds: int) -> dict:
     return out
 
 
-def mc_table(runs: int, diff_runs: int) -> dict:
-    """Runs per second of a fully actuated study with 1 and 2 local workers (worker start-up included),
-    and of a differential study on all cores."""
-    cfg = montecarlo.StudyConfig(scenarios.get_scenario("fully-actuated"), snr=1.0)
-    with tempfile.TemporaryDirectory() as d:  # fill the compiled-code cache once
-        montecarlo.run_many(cfg, 1, Path(d) / "mc", workers=1, progress=False)
-    res: dict = {}
-    for w in (1, 2):
-        with tempfile.TemporaryDirectory() as d:
-            t0 = time.perf_counter()
-            s = montecarlo.run_many(cfg, runs, Path(d) / "mc", workers=w, progress=False)
-            wall = time.perf_counter() - t0
-        res[w] = {"runs": runs, "wall_s": wall, "runs_per_s": runs / wall, "rate": s["rate"]}
-    res["speedup_2_vs_1"] = res[2]["runs_per_s"] / res[1]["runs_per_s"]
-    # the differential study on all workers, to project the time of the two 1000-run studies
-    cfg_d = montecarlo.StudyConfig(scenarios.get_scenario("differential"), snr=1.0)
-    w = os.cpu_count() or 1
+def timed_study(sc: scenarios.Scenario, runs: int, workers: int) -> dict:
+    """A Monte Carlo study at SNR 1 (seeds 0..runs-1) after a one-run warm-up of the compiled-code caches."""
+    cfg = montecarlo.StudyConfig(sc, snr=1.0)
     with tempfile.TemporaryDirectory() as d:
-        montecarlo.run_many(cfg_d, 1, Path(d) / "mc", workers=1, progress=False)  # caches
+        montecarlo.run_many(cfg, 1, Path(d) / "mc", workers=1, progress=False)
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        montecarlo.run_many(cfg_d, diff_runs, Path(d) / "mc", workers=w, progress=False)
+        s = montecarlo.run_many(cfg, runs, Path(d) / "mc", workers=workers, progress=False)
         wall = time.perf_counter() - t0
-    res["differential"] = {"runs": diff_runs, "workers": w, "wall_s": wall, "runs_per_s": diff_runs / wall}
-    res["projected_two_studies_s"] = 1000 / res[2]["runs_per_s"] + 1000 / res["differential"]["runs_per_s"]
+    return {
+        "scenario": sc.name,
+        "solver": sc.mpc.solver,
+        "runs": runs,
+        "workers": workers,
+        "wall_s": wall,
+        "runs_per_s": runs / wall,
+        "successes": s["successes"],
+        "rate": s["rate"],
+        "wilson95": s["wilson95"],
+    }
+
+
+def mc_table(runs: int, diff_runs: int) -> dict:
+    """Studies at SNR 1 on the same seeds: the fully actuated one with 1 and 2 local workers (worker
+    start-up included) for the default path, and every RTI path on both vessels on all workers,
+    for the success rates and the projected time of the two 1000-run studies."""
+    fa, diff = (scenarios.get_scenario(n) for n in VESSELS)
+    w = os.cpu_count() or 1
+    res: dict = {"scaling": [timed_study(fa, runs, k) for k in (1, 2)], "studies": []}
+    res["speedup_2_vs_1"] = res["scaling"][1]["runs_per_s"] / res["scaling"][0]["runs_per_s"]
+    for path in RTI_PATHS:
+        a = res["scaling"][1] if path == fa.mpc.solver and w == 2 else timed_study(with_solver(fa, path), runs, w)
+        b = timed_study(with_solver(diff, path), diff_runs, w)
+        res["studies"] += [a, b]
+        res[f"projected_two_studies_s[{path}]"] = 1000 / a["runs_per_s"] + 1000 / b["runs_per_s"]
     return res
 
 
-TARGETS = (  # issue: performance targets (medians on a 2-core machine)
-    ("fully-actuated NMPC median <= 0.5 ms", lambda r: _nmpc(r, "fully-actuated")["median_ms"], "<=", 0.5),
-    ("fully-actuated speed-up vs IPOPT >= 10x", lambda r: _nmpc(r, "fully-actuated")["speedup_vs_ipopt"], ">=", 10.0),
-    ("differential NMPC median <= 1 ms", lambda r: _nmpc(r, "differential")["median_ms"], "<=", 1.0),
-    ("differential speed-up vs IPOPT >= 10x", lambda r: _nmpc(r, "differential")["speedup_vs_ipopt"], ">=", 10.0),
-    (
-        "fully-actuated closed-loop cost / IPOPT <= 1.05",
-        lambda r: _nmpc(r, "fully-actuated")["cost_vs_ipopt"],
-        "<=",
-        1.05,
-    ),
-    ("differential closed-loop cost / IPOPT <= 1.05", lambda r: _nmpc(r, "differential")["cost_vs_ipopt"], "<=", 1.05),
-    (
-        "nominal runs: goal, zero violations (count of failing runs)",
-        lambda r: sum((not x["success"]) or x["violations"] > 0 for x in r["nmpc"] if x["solver"] == "rti"),
-        "<=",
-        0,
-    ),
-    ("pearl-harbor graph <= 0.5 s", lambda r: r["graph"]["pearl_harbor_s"], "<=", 0.5),
-    ("Monte Carlo 2 workers / 1 worker >= 1.8x", lambda r: r["montecarlo"]["speedup_2_vs_1"], ">=", 1.8),
-    ("both 1000-run studies <= 600 s (projected)", lambda r: r["montecarlo"]["projected_two_studies_s"], "<=", 600.0),
-)
+#: issue 14's targets per vessel (medians on a 2-core machine): NMPC median per step in ms and
+#: speed-up against a warm-started IPOPT solve of the same problem
+NMPC_TARGETS = {"fully-actuated": (0.25, 35.0), "differential": (0.5, 20.0)}
 
 
-def _nmpc(results: dict, scenario: str) -> dict:
-    """The row of the default solver of a scenario."""
-    default = scenarios.get_scenario(scenario).mpc.solver
-    return next(x for x in results["nmpc"] if x["scenario"] == scenario and x["solver"] == default)
+def _row(rows: list[dict], scenario: str, solver: str) -> dict:
+    return next(x for x in rows if x["scenario"] == scenario and x["solver"] == solver)
+
+
+def targets(results: dict) -> list[tuple[str, float | None, str, float]]:
+    """``(label, measured value, op, bound)`` of every target of issue 14, per RTI path, and the
+    earlier graph and worker-scaling targets; ``None`` where the benchmark cannot measure it."""
+    out = []
+    q, mc = results["quality"], results["montecarlo"]
+    for path in RTI_PATHS:
+        for name, (ms, speedup) in NMPC_TARGETS.items():
+            step = _row(q["per_step"], name, path)
+            out += [
+                (f"{name} NMPC median <= {ms} ms (CPU time) [{path}]", step["path_cpu_ms_median"], "<=", ms),
+                (
+                    f"{name} speed-up vs warm IPOPT >= {speedup:g}x (CPU time) [{path}]",
+                    step["speedup_same_problem_cpu"],
+                    ">=",
+                    speedup,
+                ),
+                (f"{name} per-step suboptimality median <= 1 % [{path}]", 100 * step["subopt_median"], "<=", 1.0),
+                (f"{name} per-step suboptimality p95 <= 5 % [{path}]", 100 * step["subopt_p95"], "<=", 5.0),
+            ]
+        failing = sum((not r["success"]) or r["violations"] > 0 for r in results["nmpc"] if r["solver"] == path)
+        out.append((f"nominal runs: goal, zero violations (failing runs) [{path}]", failing, "<=", 0))
+        out.append(
+            (
+                f"both 1000-run studies <= 600 s (projected) [{path}]",
+                mc[f"projected_two_studies_s[{path}]"],
+                "<=",
+                600.0,
+            )
+        )
+    default = scenarios.get_scenario("differential").mpc.solver
+    for path in RTI_PATHS:
+        if path != default:
+            drop = (
+                _row(mc["studies"], "differential", default)["rate"] - _row(mc["studies"], "differential", path)["rate"]
+            )
+            out.append((f"differential SNR-1 success rate drop vs {default} (same seeds) [{path}]", drop, "<=", 0.0))
+    for loop in q["loop"]:
+        label = f"{loop['scenario']} loop outside the solver <= 0.1 ms per step (CPU time)"
+        out.append((label, loop["outside_cpu_ms_per_step"], "<=", 0.1))
+    out.append(("whole make <= 15 min (not measured here: time `make`)", None, "<=", 15.0))
+    out.append(("pearl-harbor graph <= 0.5 s", results["graph"]["pearl_harbor_s"], "<=", 0.5))
+    out.append(("Monte Carlo 2 workers / 1 worker >= 1.8x", mc["speedup_2_vs_1"], ">=", 1.8))
+    return out
 
 
 def check_targets(results: dict) -> list[dict]:
     rows = []
-    for label, value, op, bound in TARGETS:
-        v = float(value(results))
-        met = v <= bound if op == "<=" else v >= bound
-        rows.append({"target": label, "value": v, "bound": bound, "op": op, "met": bool(met)})
+    for label, value, op, bound in targets(results):
+        met = None if value is None else bool(value <= bound if op == "<=" else value >= bound)
+        rows.append({"target": label, "value": value, "bound": bound, "op": op, "met": met})
     return rows
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks")
-    ap.add_argument("--quick", action="store_true", help="fewer repeats")
-    args = ap.parse_args()
-    results = {
-        "machine": {"cpus": os.cpu_count()},
-        "nmpc": nmpc_table(1 if args.quick else 2),
-        "graph": graph_table(3 if args.quick else 5),
-        "montecarlo": mc_table(12 if args.quick else 40, 4 if args.quick else 12),
-    }
-    results["targets"] = check_targets(results)
+def print_results(results: dict) -> None:
     print("\nNMPC per step (closed-loop nominal missions; ratios against warm-started IPOPT in this process)")
     print(
-        f"{'scenario':16s} {'solver':8s} {'median ms':>9s} {'p90 ms':>8s} {'max ms':>8s} {'speed-up':>9s} "
+        f"{'scenario':16s} {'solver':12s} {'median ms':>9s} {'p90 ms':>8s} {'max ms':>8s} {'speed-up':>9s} "
         f"{'cost/IPOPT':>10s} {'goal':>5s} {'viol':>5s}"
     )
     for r in results["nmpc"]:
         print(
-            f"{r['scenario']:16s} {r['solver']:8s} {r['median_ms']:9.3f} {r['p90_ms']:8.3f} {r['max_ms']:8.2f} "
+            f"{r['scenario']:16s} {r['solver']:12s} {r['median_ms']:9.3f} {r['p90_ms']:8.3f} {r['max_ms']:8.2f} "
             f"{r['speedup_vs_ipopt']:8.1f}x {r['cost_vs_ipopt']:10.3f} {str(r['success']):>5s} {r['violations']:5d}"
+        )
+    q = results["quality"]
+    print("\nAt the states of a noisy run (SNR 1, seed 0): the plan against IPOPT converged from the same guess")
+    print("(relative suboptimality of the plan's cost; solve times per step as CPU time and as wall time)")
+    print(
+        f"{'scenario':16s} {'solver':12s} {'states':>6s} {'subopt median':>13s} {'p95':>8s} {'max':>8s} "
+        f"{'CPU ms':>7s} {'p90':>7s} {'max':>7s} {'IPOPT':>7s} {'speed-up':>8s} {'wall ms':>8s} {'IPOPT':>7s} "
+        f"{'speed-up':>8s}"
+    )
+    for r in q["per_step"]:
+        print(
+            f"{r['scenario']:16s} {r['solver']:12s} {r['states']:6d} {100 * r['subopt_median']:12.3f}% "
+            f"{100 * r['subopt_p95']:7.2f}% {100 * r['subopt_max']:7.1f}% {r['path_cpu_ms_median']:7.3f} "
+            f"{r['path_cpu_ms_p90']:7.3f} {r['path_cpu_ms_max']:7.2f} {r['ipopt_cpu_ms_median']:7.2f} "
+            f"{r['speedup_same_problem_cpu']:7.1f}x {r['path_ms_median']:8.3f} {r['ipopt_ms_median']:7.2f} "
+            f"{r['speedup_same_problem']:7.1f}x"
+        )
+    for r in q["loop"]:
+        print(
+            f"  loop outside the solver, {r['scenario']} ({r['solver']}, {r['steps']} steps, {r['reason']}): "
+            f"CPU {r['outside_cpu_ms_per_step']:.3f} ms per step (solver {r['solver_cpu_ms_per_step']:.3f} ms), "
+            f"wall {r['outside_ms_per_step']:.3f} ms (solver {r['solver_ms_per_step']:.3f} ms)"
         )
     g = results["graph"]
     print(f"\nGraph building: pearl-harbor {g['pearl_harbor_s'] * 1e3:.0f} ms (median)")
@@ -218,19 +374,53 @@ def main() -> None:
         f"{g['nlogn_exponent_same_range']:.2f})"
     )
     mc = results["montecarlo"]
+    one, two = mc["scaling"]
     print(
-        f"\nMonte Carlo (fully-actuated, SNR 1): 1 worker {mc[1]['runs_per_s']:.2f} runs/s, "
-        f"2 workers {mc[2]['runs_per_s']:.2f} runs/s, speed-up {mc['speedup_2_vs_1']:.2f}x"
+        f"\nMonte Carlo (fully-actuated, SNR 1): 1 worker {one['runs_per_s']:.2f} runs/s, "
+        f"2 workers {two['runs_per_s']:.2f} runs/s, speed-up {mc['speedup_2_vs_1']:.2f}x"
     )
-    print(
-        f"Monte Carlo (differential, SNR 1, {mc['differential']['workers']} workers): "
-        f"{mc['differential']['runs_per_s']:.2f} runs/s; two 1000-run studies projected at "
-        f"{mc['projected_two_studies_s'] / 60:.1f} min"
-    )
-    print("\nTargets")
+    for r in mc["studies"]:
+        lo, hi = r["wilson95"]
+        print(
+            f"  {r['scenario']:16s} {r['solver']:12s} {r['runs']:4d} runs, {r['workers']} workers: "
+            f"{r['runs_per_s']:.2f} runs/s, success {r['successes']}/{r['runs']} (95 % {lo:.3f}-{hi:.3f})"
+        )
+    for path in RTI_PATHS:
+        print(f"  two 1000-run studies with {path}: projected {mc[f'projected_two_studies_s[{path}]'] / 60:.1f} min")
+    print("\nTargets (issue 14)")
     for t in results["targets"]:
-        print(f"  {'met ' if t['met'] else 'MISS'}  {t['target']:62s} {t['value']:10.3f}")
-    write_json_atomic(Path(__file__).parent / "results.json", results)
+        flag = "n/a " if t["met"] is None else "met " if t["met"] else "MISS"
+        value = "-" if t["value"] is None else f"{t['value']:10.3f}"
+        print(f"  {flag}  {t['target']:78s} {value:>10s}")
+    load = results["machine"]
+    print(f"load average (1 min) before {load['load_before'][0]:.2f}, after {load['load_after'][0]:.2f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks")
+    ap.add_argument("--quick", action="store_true", help="fewer repeats and runs")
+    ap.add_argument("--runs", type=int, default=None, help="runs of each fully actuated study (default 40, quick 12)")
+    ap.add_argument(
+        "--diff-runs", type=int, default=None, help="runs of each differential study (default 100, quick 20)"
+    )
+    args = ap.parse_args()
+    runs = args.runs or (12 if args.quick else 40)
+    diff_runs = args.diff_runs or (20 if args.quick else 100)
+    results: dict = {"machine": {"cpus": os.cpu_count(), "load_before": list(os.getloadavg())}}
+    out = Path(__file__).parent / "results.json"
+    sections = {
+        "nmpc": lambda: nmpc_table(1 if args.quick else 2),
+        "quality": lambda: quality_table(stride=4 if args.quick else 2),
+        "graph": lambda: graph_table(3 if args.quick else 5),
+        "montecarlo": lambda: mc_table(runs, diff_runs),
+    }
+    for key, section in sections.items():
+        results[key] = section()
+        write_json_atomic(out, results)  # what is measured so far, should a later section fail
+    results["machine"]["load_after"] = list(os.getloadavg())
+    results["targets"] = check_targets(results)
+    print_results(results)
+    write_json_atomic(out, results)
     print("wrote benchmarks/results.json")
 
 

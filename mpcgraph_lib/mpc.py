@@ -71,6 +71,9 @@ class MPCResult:
         The solver's return status.
     solve_s : float
         Wall time of the solve in s.
+    solve_cpu_s : float
+        CPU time of the solving thread during the solve in s (on a shared machine nearer the
+        time a quiet machine takes than the wall time).
     slack_max : float
         Largest constraint slack in the plan (0 when all softened constraints hold).
     iterations : int
@@ -95,6 +98,7 @@ class MPCResult:
     warm: WarmStart | None = None
     robust_qp_calls: int = 0
     rescued: bool = False
+    solve_cpu_s: float = 0.0
 
 
 @dataclass
@@ -435,13 +439,14 @@ class NodeMPC:
     def _solve_parameters(self, x: np.ndarray, p: np.ndarray, warm: WarmStart | None, switched: bool) -> MPCResult:
         """The common part of a solve: warm start, the configured solver path, timing, result."""
         w0, lam_x, lam_g = self._guess(x, warm)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             sol = self._paths[self.config.solver](w0, p, lam_x, lam_g, switched)
         except RuntimeError as exc:  # e.g. NaN in the problem data
             sol = _Solution(w0, None, None, False, f"exception: {exc}".splitlines()[0], 0)
-        solve_s = time.perf_counter() - t0
-        return self._result(sol, w0, p, warm, solve_s)
+        res = self._result(sol, w0, p, warm, time.perf_counter() - t0)
+        res.solve_cpu_s = time.thread_time() - c0
+        return res
 
     def _result(
         self, sol: _Solution, w0: np.ndarray, p: np.ndarray, warm: WarmStart | None, solve_s: float
