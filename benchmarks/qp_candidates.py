@@ -10,7 +10,8 @@ step the QP of the first SQP iteration (at the shifted warm start) is taken as i
   DAQP's own solve time), a lower bound on a DAQP path,
 
 and the whole step by ``rti`` (the fused CasADi call) and by ``rti-riccati`` (linearisation
-included in both).  DAQP and PIQP are not
+included in both).  Each time is the best of three calls: the CPU time of the calling thread for
+our paths and HPIPM, the solver's own solve time for PIQP and DAQP (setup left out).  DAQP and PIQP are not
 dependencies of mpcgraph: install them into the environment first (``uv pip install daqp piqp``).
 Run with ``python -m benchmarks.qp_candidates``; it prints a table and writes
 ``benchmarks/qp_candidates.json``.
@@ -30,6 +31,7 @@ from mpcgraph_lib.files import write_json_atomic
 from mpcgraph_lib.mpc import NodeMPC
 
 BIG = 1e30  # DAQP's "no bound"
+REPEATS = 3  # each time is the best of this many calls
 
 
 def captured_qps(name: str, seed: int = 0, snr: float = 1.0) -> tuple[NodeMPC, list[dict]]:
@@ -91,8 +93,11 @@ def daqp_times(qps: list[dict]) -> list[float]:
         c = condense(qp)
         lo, hi = np.clip(c["lo"], -BIG, BIG), np.clip(c["hi"], -BIG, BIG)
         sense = np.zeros(len(lo), dtype=ctypes.c_int)
-        x, _, flag, info = daqp.solve(c["H"], c["f"], c["A"], hi, lo, sense)
-        out.append(info["solve_time"] * 1e3 if flag > 0 else float("nan"))
+        best = np.inf
+        for _ in range(REPEATS):
+            _, _, flag, info = daqp.solve(c["H"], c["f"], c["A"], hi, lo, sense)
+            best = min(best, info["solve_time"] * 1e3 if flag > 0 else np.nan)
+        out.append(best)
     return out
 
 
@@ -107,6 +112,7 @@ def piqp_times(qps: list[dict], kkt: str) -> list[float]:
         solver.settings.verbose = False
         solver.settings.kkt_solver = getattr(piqp.KKTSolver, kkt)
         solver.settings.eps_abs = solver.settings.eps_rel = 1e-6  # HPIPM's tolerances on the rti path
+        solver.settings.compute_timings = True
         solver.setup(
             sp.csc_matrix(np.triu(qp["H"])),
             qp["g"],
@@ -118,39 +124,38 @@ def piqp_times(qps: list[dict], kkt: str) -> list[float]:
             qp["lbx"],
             qp["ubx"],
         )
-        status = solver.solve()
-        ok = status == piqp.PIQP_SOLVED
-        out.append(solver.result.info.run_time * 1e3 if ok else float("nan"))
+        best = np.inf
+        for _ in range(REPEATS):
+            ok = solver.solve() == piqp.PIQP_SOLVED
+            best = min(best, solver.result.info.solve_time * 1e3 if ok else np.nan)
+        out.append(best)
     return out
+
+
+def cpu_ms(call) -> float:
+    """The smallest CPU time of this thread over a few calls, in ms."""
+    best = np.inf
+    for _ in range(REPEATS):
+        c0 = time.thread_time()
+        call()
+        best = min(best, (time.thread_time() - c0) * 1e3)
+    return best
 
 
 def hpipm_times(mpc: NodeMPC, qps: list[dict]) -> list[float]:
-    out = []
-    for qp in qps:
-        args = {k: qp[k] for k in ("lbx", "ubx", "lba", "uba")}
-        t0 = time.perf_counter()
+    def call(qp: dict) -> None:
         H, grad, _, A = qp["casadi"]
-        mpc._qp(h=H, g=grad, a=A, **args)
-        out.append((time.perf_counter() - t0) * 1e3)
-    return out
+        mpc._qp(h=H, g=grad, a=A, **{k: qp[k] for k in ("lbx", "ubx", "lba", "uba")})
+
+    return [cpu_ms(lambda qp=qp: call(qp)) for qp in qps]
 
 
 def fused_times(mpc: NodeMPC, qps: list[dict]) -> list[float]:
-    out = []
-    for qp in qps:
-        t0 = time.perf_counter()
-        mpc._rti(qp["w0"], qp["p"], qp["lam"])
-        out.append((time.perf_counter() - t0) * 1e3)
-    return out
+    return [cpu_ms(lambda qp=qp: mpc._rti(qp["w0"], qp["p"], qp["lam"])) for qp in qps]
 
 
 def riccati_times(mpc: NodeMPC, qps: list[dict]) -> list[float]:
-    out = []
-    for qp in qps:
-        t0 = time.perf_counter()
-        mpc._riccati(qp["w0"], qp["p"])
-        out.append((time.perf_counter() - t0) * 1e3)
-    return out
+    return [cpu_ms(lambda qp=qp: mpc._riccati(qp["w0"], qp["p"])) for qp in qps]
 
 
 def main() -> None:
@@ -159,12 +164,12 @@ def main() -> None:
         mpc, qps = captured_qps(name)
         qps = qps[:: max(1, len(qps) // 300)]
         rows = {
-            "rti fused step (CasADi: linearisation + HPIPM)": fused_times(mpc, qps),
-            "rti-riccati step (C, linearisation included)": riccati_times(mpc, qps),
-            "HPIPM via CasADi (QP only)": hpipm_times(mpc, qps),
-            "PIQP sparse_ldlt (QP only, its run time)": piqp_times(qps, "sparse_ldlt"),
-            "PIQP sparse_multistage (QP only, its run time)": piqp_times(qps, "sparse_multistage"),
-            "DAQP condensed (QP only, its solve time)": daqp_times(qps),
+            "rti fused step (CasADi: linearisation + HPIPM; CPU)": fused_times(mpc, qps),
+            "rti-riccati step (C, linearisation included; CPU)": riccati_times(mpc, qps),
+            "HPIPM via CasADi (QP only; CPU)": hpipm_times(mpc, qps),
+            "PIQP sparse_ldlt (QP only; its solve time)": piqp_times(qps, "sparse_ldlt"),
+            "PIQP sparse_multistage (QP only; its solve time)": piqp_times(qps, "sparse_multistage"),
+            "DAQP condensed (QP only; its solve time)": daqp_times(qps),
         }
         for label, t in rows.items():
             t = np.array(t)
