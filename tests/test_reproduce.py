@@ -16,6 +16,7 @@ from mpcgraph_lib import reproduce
 
 #: Every file the notebooks write to ``S.figures``, by notebook.
 EXPECTED = {
+    "01_vessel_models": ["fig01_frames.png"],
     "02_neighborhood_graph": [
         "fig02_node_generation.png",
         "fig03_edge_cost.png",

@@ -9,6 +9,7 @@ new :class:`~matplotlib.figure.Figure` (created with :mod:`matplotlib.pyplot`, s
 One module per family, everything re-exported here (``plotting.fig_route(...)``):
 
 ``style``       colour constants, :func:`savefig`
+``frames``      Fig. 1: frames and thruster layouts
 ``maps``        :func:`draw_map`, :func:`draw_rects`, Fig. 9(a)
 ``panels``      shared parts of the map panels: route context, start and goal, legend, inset
 ``graphs``      node generation, edge cost, graph, route, node counts
@@ -19,6 +20,7 @@ One module per family, everything re-exported here (``plotting.fig_route(...)``)
 ==============================  ===============================================================
 function                        paper figure
 ==============================  ===============================================================
+:func:`fig01_frames`           Fig. 1: inertial, body and target frames; thruster layouts
 :func:`fig02_node_generation`   Fig. 2 (a)-(c): arena, square seed node, expansion 1 and 2
 :func:`fig03_edge_cost`         Fig. 3: overlap, centres, ref and the terms of eq. (14)
 :func:`fig_graph`               Fig. 7(a), Fig. 9(b): all nodes of the graph
@@ -41,7 +43,8 @@ The paper's own numbers appear only as the named constants :data:`PAPER_NODE_COU
 number drawn is computed from the inputs.
 """
 
-from . import graphs, maps, montecarlo, panels, runs, style, terminal
+from . import frames, graphs, maps, montecarlo, panels, runs, style, terminal
+from .frames import *  # noqa: F403
 from .graphs import *  # noqa: F403
 from .maps import *  # noqa: F403
 from .montecarlo import *  # noqa: F403
@@ -53,6 +56,7 @@ from .terminal import *  # noqa: F403
 __all__ = [
     *style.__all__,
     *maps.__all__,
+    *frames.__all__,
     *panels.__all__,
     *graphs.__all__,
     *runs.__all__,
