@@ -127,16 +127,18 @@ def noisy_run(name: str, seed: int, snr: float) -> tuple[simulate.Mission, simul
     return mission, run, loop
 
 
-def replay(mission: simulate.Mission, run: simulate.Run, path: str, ipopt: NodeMPC, stride: int = 2) -> dict:
-    """At every state of ``run`` the path's plan (carrying its own warm start, as in a closed
-    loop), and at every ``stride``-th state IPOPT's converged NLP from the same starting guess:
-    relative suboptimality of the plan's cost and the solve times of both."""
+def replay(
+    mission: simulate.Mission, run: simulate.Run, path: str, ipopt: NodeMPC, stride: int = 2, states: int = 600
+) -> dict:
+    """At the first ``states`` states of ``run`` the path's plan (carrying its own warm start, as
+    in a closed loop), and at every ``stride``-th of them IPOPT's converged NLP from the same
+    starting guess: relative suboptimality of the plan's cost and the solve times of both."""
     sc = mission.scenario
     mpc = NodeMPC(mission.vessel, with_solver(sc, path).mpc, mission.terminal)
     ctrl = simulate.NodeMPCController(dataclasses.replace(mission, mpc=mpc))
     pol = mission.policy
     rel, t_path, t_ipopt, cpu_path, cpu_ipopt, skipped = [], [], [], [], [], 0
-    for k, (x, node) in enumerate(zip(run.X[:-1], run.node)):
+    for k, (x, node) in enumerate(zip(run.X[:states], run.node[:states])):
         before = ctrl.warm
         a = ctrl.control(x, int(node))
         if k % stride:
@@ -172,14 +174,14 @@ def replay(mission: simulate.Mission, run: simulate.Run, path: str, ipopt: NodeM
     }
 
 
-def quality_table(seed: int = 0, snr: float = 1.0, stride: int = 2) -> dict:
+def quality_table(seed: int = 0, snr: float = 1.0, stride: int = 2, states: int = 600) -> dict:
     """Per-step suboptimality and same-problem speed-up of every RTI path, and the loop overhead, on both vessels."""
     rows, loops = [], []
     for name in VESSELS:
         mission, run, loop = noisy_run(name, seed, snr)
         loops.append({"scenario": name, **loop})
         ipopt = NodeMPC(mission.vessel, with_solver(mission.scenario, "ipopt").mpc, mission.terminal)
-        rows += [replay(mission, run, path, ipopt, stride) for path in RTI_PATHS]
+        rows += [replay(mission, run, path, ipopt, stride, min(states, run.steps)) for path in RTI_PATHS]
     return {"per_step": rows, "loop": loops}
 
 
@@ -403,19 +405,32 @@ def main() -> None:
     ap.add_argument(
         "--diff-runs", type=int, default=None, help="runs of each differential study (default 100, quick 20)"
     )
+    ap.add_argument(
+        "--states", type=int, default=None, help="states of the noisy run replayed (default 600, quick 200)"
+    )
+    ap.add_argument(
+        "--only", default=None, help="comma-separated sections to measure again, the others kept from results.json"
+    )
     args = ap.parse_args()
     runs = args.runs or (12 if args.quick else 40)
     diff_runs = args.diff_runs or (20 if args.quick else 100)
-    results: dict = {"machine": {"cpus": os.cpu_count(), "load_before": list(os.getloadavg())}}
+    states = args.states or (200 if args.quick else 600)
     out = Path(__file__).parent / "results.json"
+    results: dict = json.loads(out.read_text()) if args.only and out.exists() else {}
+    earlier = {"earlier_sections": results["machine"]} if "machine" in results else {}
+    results["machine"] = {"cpus": os.cpu_count(), "load_before": list(os.getloadavg()), **earlier}
     sections = {
         "nmpc": lambda: nmpc_table(1 if args.quick else 2),
-        "quality": lambda: quality_table(stride=4 if args.quick else 2),
+        "quality": lambda: quality_table(stride=4 if args.quick else 2, states=states),
         "graph": lambda: graph_table(3 if args.quick else 5),
         "montecarlo": lambda: mc_table(runs, diff_runs),
     }
-    for key, section in sections.items():
-        results[key] = section()
+    only = args.only.split(",") if args.only else list(sections)
+    unknown = sorted(set(only) - set(sections))
+    if unknown:
+        ap.error(f"--only: unknown sections {', '.join(unknown)} (choose from {', '.join(sections)})")
+    for key in only:
+        results[key] = sections[key]()
         write_json_atomic(out, results)  # what is measured so far, should a later section fail
     results["machine"]["load_after"] = list(os.getloadavg())
     results["targets"] = check_targets(results)

@@ -162,7 +162,7 @@ def main() -> None:
     results = {"load_before": list(os.getloadavg()), "rows": []}
     for name in ("fully-actuated", "differential"):
         mpc, qps = captured_qps(name)
-        qps = qps[:: max(1, len(qps) // 300)]
+        qps = qps[:: max(1, len(qps) // 100)]  # about 100 QPs per vessel
         rows = {
             "rti fused step (CasADi: linearisation + HPIPM; CPU)": fused_times(mpc, qps),
             "rti-riccati step (C, linearisation included; CPU)": riccati_times(mpc, qps),
