@@ -283,7 +283,7 @@ def _controlled_scenario(args: argparse.Namespace) -> Any:
     """The scenario of ``run`` / ``montecarlo`` with ``--solver`` and ``--no-repair`` applied."""
     sc = _with_solver(_scenario_from_args(args), args.solver)
     if args.no_repair:
-        sc = replace(sc, graph={**sc.graph, "repair": False})
+        sc = replace(sc, graph=replace(sc.graph, repair=False))
     return sc
 
 

@@ -39,11 +39,19 @@ import numpy as np
 from .cellgrid import BYTES_PER_CELL, MAX_GRID_BYTES, CellGrid, expand_along, grow_square, overlap_pairs, rasterise
 from .connectivity import RepairNode, RepairStats, repair_steps
 from .errors import ConfigError, MapError
-from .graphconfig import DerivedSettings, GraphConfig, config_for_map, derived_settings, required_failures
+from .graphconfig import (
+    DerivedSettings,
+    GraphConfig,
+    GraphOverrides,
+    config_for_map,
+    derived_settings,
+    required_failures,
+)
 from .maps import Map
 
 __all__ = [
     "GraphConfig",
+    "GraphOverrides",
     "NeighborhoodGraph",
     "GraphGrid",
     "GraphParams",

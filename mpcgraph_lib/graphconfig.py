@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -17,7 +17,14 @@ import numpy as np
 from .errors import ConfigError
 from .maps import Map
 
-__all__ = ["GraphConfig", "config_for_map", "derived_settings", "DerivedSettings", "required_failures"]
+__all__ = [
+    "GraphConfig",
+    "GraphOverrides",
+    "config_for_map",
+    "derived_settings",
+    "DerivedSettings",
+    "required_failures",
+]
 
 
 def required_failures(pc: float, alpha: float) -> int:
@@ -114,6 +121,69 @@ class GraphConfig:
             raise ConfigError(f"repair must be true or false, got {self.repair!r}")
         if self.vessel_width is not None:
             _check_real("vessel_width", self.vessel_width, 1e-6, 1e9, " m")
+
+
+@dataclass(frozen=True)
+class GraphOverrides:
+    """Graph settings a scenario sets on top of its map's ``graph_defaults``.
+
+    Each field is a :class:`GraphConfig` field of the same name and unit; ``None`` (the
+    default) leaves it to the map's ``graph_defaults`` or to :class:`GraphConfig`'s default
+    (see :func:`config_for_map`).  A dictionary of the same keys is accepted by
+    :meth:`from_dict`.
+
+    Attributes
+    ----------
+    pc, alpha : float or None
+        Confidence and coverage of the stopping rule (13).
+    delta, max_side : float or None
+        Expansion step and largest node side in m.
+    max_side_frac : float or None
+        Largest node side as a fraction of the longer workspace side.
+    min_side_cells : int or None
+        Smallest seed square side in cells.
+    gamma : float or None
+        Weight of the reciprocal overlap area in eq. (14), m^3.
+    clearance : float or None
+        Obstacle inflation in m.
+    repair : bool or None
+        Run the repair phase.
+    vessel_width : float or None
+        Width in m the vessel needs besides the clearance.
+    """
+
+    pc: float | None = None
+    alpha: float | None = None
+    delta: float | None = None
+    max_side: float | None = None
+    max_side_frac: float | None = None
+    min_side_cells: int | None = None
+    gamma: float | None = None
+    clearance: float | None = None
+    repair: bool | None = None
+    vessel_width: float | None = None
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GraphOverrides:
+        """Overrides from a dictionary of :class:`GraphConfig` field names; an unknown key is a one-line error.
+
+        Parameters
+        ----------
+        d : dict
+            Setting name to value (units as in :class:`GraphConfig`).
+
+        Returns
+        -------
+        GraphOverrides
+        """
+        known = {f.name for f in fields(cls)}
+        if not isinstance(d, dict) or not set(d) <= known:
+            raise ConfigError(f"graph settings must be an object with keys from {sorted(known)}, got {d!r}")
+        return cls(**d)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The settings that are set (not ``None``), as keyword arguments of :func:`config_for_map`."""
+        return {k: v for k, v in asdict(self).items() if v is not None}
 
 
 def _check_real(

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
+from .graphconfig import GraphOverrides
 from .ocp import MPCConfig
 from .trajectory import TrajectoryConfig
 from .vessels import Vessel
@@ -55,8 +56,9 @@ class Scenario:
         Goal point ``(x, y)`` in m.
     graph_seed : int
         Seed of the graph sampler (one graph for all runs of a study).
-    graph : dict
-        Overrides of :class:`~mpcgraph_lib.graph.GraphConfig` fields.
+    graph : GraphOverrides
+        Graph settings on top of the map's ``graph_defaults`` (a dictionary of
+        :class:`~mpcgraph_lib.graph.GraphConfig` field names is converted).
     mpc : MPCConfig
         NMPC settings.
     t_max : float
@@ -82,7 +84,7 @@ class Scenario:
     start: tuple[float, float, float]
     goal: tuple[float, float]
     graph_seed: int = 0
-    graph: dict[str, Any] = field(default_factory=dict)
+    graph: GraphOverrides = field(default_factory=GraphOverrides)
     mpc: MPCConfig = field(default_factory=MPCConfig)
     t_max: float = 200.0
     plant_substeps: int = 10
@@ -91,6 +93,12 @@ class Scenario:
     noise_hold: int = 1
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     description: str = ""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.graph, dict):  # a dictionary of graph settings becomes typed overrides
+            object.__setattr__(self, "graph", GraphOverrides.from_dict(self.graph))
+        elif not isinstance(self.graph, GraphOverrides):
+            raise ConfigError(f"graph must be GraphOverrides or a dict of graph settings, got {self.graph!r}")
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -295,7 +303,7 @@ def graph_config(scenario: Scenario) -> tuple[Any, Any]:
     m = load_map(scenario.map)
     v = load_vessel(scenario.vessel)
     need = {"vessel_width": max(v.beam, 2 * scenario.mpc.margin[0])}
-    return m, config_for_map(m, vessel=v, **{**need, **scenario.graph})
+    return m, config_for_map(m, vessel=v, **{**need, **scenario.graph.as_dict()})
 
 
 def scenario_graph(scenario: Scenario, seed: int | None = None) -> tuple[Any, Any, Any]:

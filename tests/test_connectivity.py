@@ -94,7 +94,7 @@ def test_narrowest_gap_measures_the_channel():
 def test_pearl_harbor_every_seed_connects_the_differential_scenario(seed, builtin_map):
     sc = get_scenario("differential")
     m, v = builtin_map("pearl-harbor"), load_vessel(sc.vessel)
-    cfg = graph.config_for_map(m, vessel=v, vessel_width=max(v.beam, 2 * sc.mpc.margin[0]), **sc.graph)
+    cfg = graph.config_for_map(m, vessel=v, vessel_width=max(v.beam, 2 * sc.mpc.margin[0]), **sc.graph.as_dict())
     g = graph.build_graph(m, cfg, seed, points=(sc.start[:2], sc.goal))
     route_is_sound(m, g, policy.plan(g, sc.start[:2], sc.goal, m))
 

@@ -8,6 +8,7 @@ import pytest
 
 from mpcgraph_lib import scenarios
 from mpcgraph_lib.errors import ConfigError
+from mpcgraph_lib.graph import GraphOverrides
 
 
 def test_the_paper_margin_variant_differs_from_the_differential_scenario_only_in_the_margin():
@@ -36,3 +37,18 @@ def test_the_graph_seed_is_the_one_the_median_rule_picks(name):
     connected = sorted(n for n, r in zip(spread.nodes, spread.route_nodes) if r is not None)
     assert spread.nodes[spread.seeds.index(spread.chosen)] == connected[(len(connected) - 1) // 2]
     assert spread.seeds == tuple(range(scenarios.SEED_CANDIDATES))
+
+
+def test_scenario_graph_settings_are_typed_overrides_of_the_map():
+    sc = scenarios.custom_scenario(
+        "four-obstacles", "fully-actuated", (3.0, 3.0, 0.0), (37.0, 37.0), graph={"repair": False}
+    )
+    assert isinstance(sc.graph, GraphOverrides) and sc.graph.repair is False
+    assert sc.graph.as_dict() == {"repair": False}  # the rest stays the map's or the default
+    m, cfg = scenarios.graph_config(sc)
+    assert cfg.repair is False and cfg.max_side == m.meta["graph_defaults"]["max_side"]
+    assert scenarios.get_scenario("fully-actuated").graph == GraphOverrides()
+    with pytest.raises(ConfigError, match="graph settings .* got \\{'max_sid': 4\\}"):
+        scenarios.custom_scenario(
+            "four-obstacles", "fully-actuated", (3.0, 3.0, 0.0), (37.0, 37.0), graph={"max_sid": 4}
+        )
