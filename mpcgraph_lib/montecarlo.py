@@ -51,6 +51,7 @@ __all__ = [
     "StudyConfig",
     "StudyInterrupted",
     "run_many",
+    "PROGRESS_LINE",
     "summarize",
     "wilson_interval",
     "read_results",
@@ -210,6 +211,12 @@ def run_one_seed(
 # progress
 
 
+#: A progress line of a study, as :class:`_Progress` writes it to stderr (``\\r[###...] 12/1000
+#: runs, ...``); ``mpcgraph reproduce`` shows these on the terminal and keeps them out of the
+#: executed notebooks.
+PROGRESS_LINE = re.compile(r"\r\[[#.]*\] [^\r\n]*\n?")
+
+
 class _Progress:
     def __init__(self, total: int, done: int, enabled: bool) -> None:
         self.total, self.done, self.ok, self.enabled = total, done, 0, enabled
@@ -226,11 +233,10 @@ class _Progress:
         eta = (self.total - self.done) / rate if rate > 0 else float("inf")
         w = 30
         fill = int(w * self.done / max(1, self.total))
+        end = "\n" if self.done == self.total else ""
         sys.stderr.write(
-            f"\r[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} runs, {rate:.2f} runs/s, ETA {eta:5.0f} s "
+            f"\r[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} runs, {rate:.2f} runs/s, ETA {eta:5.0f} s {end}"
         )
-        if self.done == self.total:
-            sys.stderr.write("\n")
         sys.stderr.flush()
 
 

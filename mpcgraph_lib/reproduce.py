@@ -48,11 +48,15 @@ class NotebookSettings:
         Folder the figures are written to (created).
     recordings : pathlib.Path
         Folder the ``.rrd`` recordings are written to (created).
+    progress : bool
+        Studies draw their progress line (``MPCGRAPH_PROGRESS=1``, set by :func:`run_notebooks`,
+        which shows it on the terminal and keeps it out of the executed notebook).
     """
 
     fast: bool
     figures: Path
     recordings: Path
+    progress: bool = False
 
 
 def repository_root() -> Path:
@@ -62,16 +66,20 @@ def repository_root() -> Path:
 
 
 def notebook_settings() -> NotebookSettings:
-    """Read ``MPCGRAPH_FAST``, ``MPCGRAPH_FIGURES`` and ``MPCGRAPH_RECORDINGS``; create the folders."""
+    """Read ``MPCGRAPH_FAST``, ``MPCGRAPH_FIGURES``, ``MPCGRAPH_RECORDINGS`` and ``MPCGRAPH_PROGRESS``; create the folders."""
     root = repository_root()
-    fast = os.environ.get("MPCGRAPH_FAST", "0") not in ("", "0", "false", "False")
+    fast = _flag("MPCGRAPH_FAST")
     # the short mode never overwrites the full-mode figures kept in the repository
     sub = ("fast",) if fast else ()
     figures = Path(os.environ.get("MPCGRAPH_FIGURES", root.joinpath("figures", *sub)))
     recordings = Path(os.environ.get("MPCGRAPH_RECORDINGS", root.joinpath("recordings", *sub)))
     figures.mkdir(parents=True, exist_ok=True)
     recordings.mkdir(parents=True, exist_ok=True)
-    return NotebookSettings(fast=fast, figures=figures, recordings=recordings)
+    return NotebookSettings(fast=fast, figures=figures, recordings=recordings, progress=_flag("MPCGRAPH_PROGRESS"))
+
+
+def _flag(name: str) -> bool:
+    return os.environ.get(name, "0") not in ("", "0", "false", "False")
 
 
 def notebook_paths(studies: bool = True) -> list[Path]:
@@ -92,14 +100,21 @@ def _streaming_client(nb: Any, path: Path, timeout: int, stream: Any) -> Any:
     runs done / total, rate, time left)."""
     from nbclient import NotebookClient
 
+    from .montecarlo import PROGRESS_LINE
+
     n_code = sum(c.cell_type == "code" for c in nb.cells)
     seen: dict[int, int] = {}
 
     class _Streaming(NotebookClient):
         def output(self, outs: Any, msg: dict, display_id: Any, cell_index: int) -> Any:
             if msg["msg_type"] == "stream":
-                stream.write(msg["content"]["text"])
+                text = msg["content"]["text"]
+                stream.write(text)
                 stream.flush()
+                kept = PROGRESS_LINE.sub("", text)  # progress lines: on the terminal only
+                if not kept:
+                    return None
+                msg = {**msg, "content": {**msg["content"], "text": kept}}
             return super().output(outs, msg, display_id, cell_index)
 
     def on_cell_start(cell: Any, cell_index: int) -> None:
@@ -147,6 +162,7 @@ def run_notebooks(
     from .files import write_text_atomic
 
     os.environ["MPCGRAPH_FAST"] = "1" if fast else "0"
+    os.environ["MPCGRAPH_PROGRESS"] = "1"
     os.environ.setdefault("MPLBACKEND", "Agg")
     times = []
     for path in notebook_paths(studies=fast if studies is None else studies):

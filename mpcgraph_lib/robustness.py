@@ -120,6 +120,7 @@ def sweep(
     seed_base: int = 0,
     workers: int | None = None,
     force: bool = False,
+    progress: bool = False,
 ) -> list[SweepPoint]:
     """Run (or resume) one study per SNR value and collect the success rates.
 
@@ -141,6 +142,8 @@ def sweep(
         Local worker processes per study (default: all cores).
     force : bool, optional
         Discard a study in a point's folder that has other settings.
+    progress : bool, optional
+        Draw each study's progress line on stderr.
 
     Returns
     -------
@@ -152,7 +155,7 @@ def sweep(
     for snr in snrs:
         folder = Path(out) / scenario.name / reading.name / f"snr_{snr:g}"
         cfg = StudyConfig(sc, snr=float(snr), snr_db=reading.snr_db, seed_base=seed_base)
-        s = run_many(cfg, runs, folder, workers=workers, progress=False, force=force)
+        s = run_many(cfg, runs, folder, workers=workers, progress=progress, force=force)
         points.append(
             SweepPoint(
                 scenario=scenario.name,

@@ -19,9 +19,17 @@ import numpy as np
 
 from . import montecarlo
 from .noise import ActuatorNoise
-from .simulate import OUTCOMES, Mission, Run, run_mission
+from .simulate import OUTCOMES, Mission, Run, path_deviation, run_mission
 
-__all__ = ["StudyAnalysis", "NoiseStatistics", "analyse_study", "settings_table", "noise_samples", "noise_statistics"]
+__all__ = [
+    "StudyAnalysis",
+    "NoiseStatistics",
+    "analyse_study",
+    "settings_table",
+    "noise_samples",
+    "noise_statistics",
+    "force_window",
+]
 
 
 @dataclass(frozen=True)
@@ -170,6 +178,7 @@ def analyse_study(
     noisy_seed: int = 0,
     force: bool = False,
     paper_section: str = "",
+    progress: bool = False,
 ) -> StudyAnalysis:
     """Run (or resume, or read) a study and analyse it: outcomes, one noisy run, its noise, Fig. (a)-(c).
 
@@ -191,6 +200,8 @@ def analyse_study(
         Discard a study in ``out`` whose settings differ.
     paper_section : str, optional
         Where the paper reports its count (for the text), e.g. ``"Sec. V.A.2"``.
+    progress : bool, optional
+        Draw the study's progress line on stderr (runs done / total, rate, time left).
 
     Returns
     -------
@@ -200,7 +211,7 @@ def analyse_study(
     out = Path(out)
     t0 = time.perf_counter()
     cfg = montecarlo.StudyConfig(mission.scenario, snr=noise.snr, snr_db=noise.snr_db)
-    summary = montecarlo.run_many(cfg, runs, out, progress=False, force=force)
+    summary = montecarlo.run_many(cfg, runs, out, progress=progress, force=force)
     study_s = time.perf_counter() - t0
     rows = montecarlo.read_results(out / "results.csv")
     paths = {r["seed"]: np.load(out / "trajectories" / f"seed_{r['seed']:06d}.npy") for r in rows}
@@ -330,6 +341,37 @@ def _summary_text(a: StudyAnalysis, paper_section: str) -> str:
     )
 
 
+def force_window(run: Run, nominal: Run, width: float = 20.0, long_run: int = 800) -> tuple[float, float] | None:
+    """The time window Fig. 8(c) / 10(c) magnifies: ``width`` s around Fig. (b)'s largest deviation.
+
+    Parameters
+    ----------
+    run : simulate.Run
+        A noisy run (``t`` in s, ``X[:, :2]`` positions in m, ``steps``).
+    nominal : simulate.Run
+        The noise-free run of the same mission.
+    width : float, optional
+        Window length in s.
+    long_run : int, optional
+        Runs of at most this many steps are readable whole: no window.
+
+    Returns
+    -------
+    (t0, t1) in s, or None
+        The window, inside ``[t_0, t_K]``, centred (where it fits) on the instant at which the
+        noisy path is farthest from the noise-free one (:func:`simulate.path_deviation`, the
+        point Fig. (b)'s inset magnifies), so (b) and (c) show the same moment.
+    """
+    if run.steps <= long_run or not len(nominal.X):
+        return None
+    t = np.asarray(run.t, dtype=float)[: run.steps + 1]
+    gap, _ = path_deviation(run.X[: run.steps + 1, :2], nominal.X[:, :2])
+    k = int(np.argmax(gap))
+    width = min(width, t[-1] - t[0])
+    t0 = min(max(t[k] - width / 2, t[0]), t[-1] - width)
+    return float(t0), float(t0 + width)
+
+
 def _figures(a: StudyAnalysis) -> dict[str, Any]:
     import matplotlib.pyplot as plt
 
@@ -340,7 +382,9 @@ def _figures(a: StudyAnalysis) -> dict[str, Any]:
     figs = {
         "a": plotting.fig_mc_trajectories(a.mission, a.paths, a.rows, panel="(a)", title=title),
         "b": plotting.fig_noisy_vs_nominal(a.mission, a.noisy, a.nominal, panel="(b)"),
-        "c": plotting.fig_forces_cmd_applied(a.mission, a.noisy, a.noise.saturation, panel="(c)"),
+        "c": plotting.fig_forces_cmd_applied(
+            a.mission, a.noisy, a.noise.saturation, panel="(c)", window=force_window(a.noisy, a.nominal)
+        ),
     }
     for fig in figs.values():
         plt.close(fig)

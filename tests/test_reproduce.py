@@ -125,3 +125,40 @@ def test_reproduce_streams_cells_and_kernel_output(tmp_path, monkeypatch):
     assert "01_tiny.ipynb: cell 1/2" in text and "01_tiny.ipynb: cell 2/2" in text
     assert "3/10 runs, 1.00 runs/s, ETA 7 s" in text and "done" in text
     assert text.index("cell 1/2") < text.index("3/10 runs") < text.index("cell 2/2") < text.index("done")
+
+
+def test_progress_lines_reach_the_terminal_but_not_the_notebook(tmp_path, monkeypatch):
+    """In full mode the executed notebook is committed: a study's progress line (drawn because
+    `run_notebooks` sets MPCGRAPH_PROGRESS) shows live on the terminal, while the notebook keeps
+    only the kernel's other output."""
+    import io
+
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_code_cell(
+            "import sys\n"
+            "from mpcgraph_lib.montecarlo import _Progress\n"
+            "from mpcgraph_lib.reproduce import notebook_settings\n"
+            "S = notebook_settings()\n"
+            "bar = _Progress(3, 0, S.progress)\n"
+            "for ok in (True, False, True):\n"
+            "    bar.update(ok)\n"
+            "sys.stderr.write('a warning\\n')\n"
+            "print('progress drawn:', S.progress)"
+        ),
+    ]
+    path = tmp_path / "01_study.ipynb"
+    nbformat.write(nb, path)
+    monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: [path])
+    monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
+    monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
+    monkeypatch.setenv("MPCGRAPH_PROGRESS", "0")  # run_notebooks sets it to 1; restored afterwards
+    out = io.StringIO()
+    reproduce.run_notebooks(fast=False, stream=out)
+    terminal = out.getvalue()
+    assert "1/3 runs" in terminal and "3/3 runs" in terminal and "a warning" in terminal
+    kept = "".join(o.get("text", "") for c in nbformat.read(path, as_version=4).cells for o in c.outputs)
+    assert "progress drawn: True" in kept and "a warning" in kept
+    assert "runs/s" not in kept and "[#" not in kept, kept

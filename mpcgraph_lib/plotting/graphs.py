@@ -26,7 +26,16 @@ from ..graph import (
 )
 from ..maps import Map
 from .maps import draw_map, draw_rects, map_figure
-from .panels import draw_route, draw_start_goal, draw_targets, outside_legend, panel_title, route_legend, targets_legend
+from .panels import (
+    OUTSIDE_WIDTH,
+    draw_route,
+    draw_start_goal,
+    draw_targets,
+    outside_legend,
+    panel_title,
+    route_legend,
+    targets_legend,
+)
 from .style import (
     ARROW_RED,
     CHILD_FACE,
@@ -499,7 +508,7 @@ def fig_route(
     -------
     matplotlib.figure.Figure
     """
-    fig, ax = map_figure(ax, m)
+    fig, ax = map_figure(ax, m, legend=OUTSIDE_WIDTH)
     draw_map(ax, m)
     draw_route(ax, policy, graph.rects, route_alpha=0.28, goal_face=GOAL_FACE)
     xmin, ymin, xmax, ymax = m.bounds

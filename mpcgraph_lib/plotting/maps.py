@@ -136,7 +136,7 @@ def draw_rects(ax: Axes, rects: Any, **style: Any) -> PatchCollection:
     return coll
 
 
-def map_figure(ax: Axes | None, m: Map, size: float = 6.0) -> tuple[Figure, Axes]:
+def map_figure(ax: Axes | None, m: Map, size: float = 6.0, legend: float = 0.0) -> tuple[Figure, Axes]:
     """The figure and axes of a map panel: ``ax`` and its figure, or a new figure sized to the map.
 
     Parameters
@@ -146,7 +146,10 @@ def map_figure(ax: Axes | None, m: Map, size: float = 6.0) -> tuple[Figure, Axes
     m : Map
         The map (its bounds in m set the figure's aspect).
     size : float, optional
-        Width of a new figure in inches.
+        Width of the map in a new figure in inches.
+    legend : float, optional
+        Width in inches added to a new figure for a legend (and inset) outside the axes, so that
+        the map keeps its size beside them.
 
     Returns
     -------
@@ -157,7 +160,7 @@ def map_figure(ax: Axes | None, m: Map, size: float = 6.0) -> tuple[Figure, Axes
         return ax.figure, ax
     xmin, ymin, xmax, ymax = m.bounds
     aspect = (ymax - ymin) / max(xmax - xmin, 1e-12)
-    fig, ax = plt.subplots(figsize=(size, max(3.0, size * aspect * 0.95)), layout="constrained")
+    fig, ax = plt.subplots(figsize=(size + legend, max(3.0, size * aspect * 0.95)), layout="constrained")
     return fig, ax
 
 

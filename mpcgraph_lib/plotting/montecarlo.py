@@ -11,7 +11,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from .maps import draw_map, map_figure
-from .panels import add_inset, draw_route, draw_start_goal, outside_legend, panel_title, route_legend
+from .panels import OUTSIDE_WIDTH, add_inset, draw_route, draw_start_goal, outside_legend, panel_title, route_legend
 from .runs import held, input_time
 from .style import (
     NOISY_RED,
@@ -111,7 +111,7 @@ def fig_mc_trajectories(
     """
     from matplotlib.collections import LineCollection
 
-    fig, ax = map_figure(ax, mission.map, size=6.6)
+    fig, ax = map_figure(ax, mission.map, size=6.6, legend=OUTSIDE_WIDTH)
     _draw_context(ax, mission)
     ok = [r for r in results if int(r["success"])]
     failed = [r for r in results if not int(r["success"])]
@@ -192,7 +192,7 @@ def fig_noisy_vs_nominal(
     """
     from ..simulate import path_deviation
 
-    fig, ax = map_figure(ax, mission.map, size=6.6)
+    fig, ax = map_figure(ax, mission.map, size=6.6, legend=OUTSIDE_WIDTH)
     n = min(len(noisy.X), len(nominal.X))
     gap, near = path_deviation(noisy.X[:, :2], nominal.X[:, :2]) if n else (np.zeros(0), np.zeros(0, int))
     k = int(np.argmax(gap)) if n else 0
@@ -235,6 +235,7 @@ def fig_forces_cmd_applied(
     panel: str = "",
     title: str | None = None,
     show_mpc_bounds: bool = True,
+    window: tuple[float, float] | None = None,
 ) -> Figure:
     """Fig. 8(c) / Fig. 10(c): per thruster, the MPC's (commanded) and the applied forces versus time.
 
@@ -253,47 +254,74 @@ def fig_forces_cmd_applied(
         Figure title.
     show_mpc_bounds : bool, optional
         Also draw the MPC's thrust bounds as thin grey dotted lines.
+    window : (2,) tuple of float, optional
+        A time window ``(t0, t1)`` in s shown magnified in a second column beside the whole run
+        (and shaded in it), so that single sampling intervals stay readable on a long run.
 
     Returns
     -------
     matplotlib.figure.Figure
-        One panel per thruster sharing ``t [s]``; ``F_j [N]``.
+        One row per thruster sharing ``t [s]``; ``F_j [N]``; with ``window``, two columns
+        (the whole run, the window).
     """
     v = mission.vessel
     b = v.bounds
     t = input_time(run)
     m = v.n_thrusters
-    width = 8.8 if run.steps <= 800 else 11.5  # long runs: wider, so that the switching shows
-    fig, axs = plt.subplots(m, 1, figsize=(width, 1.6 * m + 1.0), sharex=True, layout="constrained", squeeze=False)
+    cols = 1 if window is None else 2
+    width = (8.8 if run.steps <= 800 else 11.5) if window is None else 13.0
+    fig, axs = plt.subplots(
+        m,
+        cols,
+        figsize=(width, 1.6 * m + 1.0),
+        sharex="col",
+        layout="constrained",
+        squeeze=False,
+        gridspec_kw={"width_ratios": [2.0, 1.0]} if window is not None else None,
+    )
     lim = 1.15 * max(saturation, float(np.max(np.abs(run.F_applied))) if run.steps else saturation)
-    for j, ax in enumerate(axs[:, 0]):
+    for j in range(m):
         name = v.thruster_names[j]
-        ax.plot(
-            t,
-            held(run.F_applied[:, j]),
-            drawstyle="steps-post",
-            color=NOISY_RED,
-            lw=0.6,
-            alpha=0.75,
-            label="applied (noisy, saturated)",
-        )
-        ax.plot(
-            t, held(run.F_cmd[:, j]), drawstyle="steps-post", color=NOMINAL_BLUE, lw=1.2, label="calculated by the MPC"
-        )
-        for s in (-saturation, saturation):
-            ax.axhline(s, color=SAT_BLACK, ls="--", lw=1.1)
-        ax.plot([], [], color=SAT_BLACK, ls="--", label=f"saturation $\\pm${saturation:g} N")
-        if show_mpc_bounds:
-            for bound in (b.F_min, b.F_max):
-                ax.axhline(bound, color="0.5", ls=":", lw=0.9)
-            ax.plot([], [], color="0.5", ls=":", label=f"MPC bounds {b.F_min:g}, {b.F_max:g} N")
-        ax.set_ylim(-lim, lim)
-        ax.set_ylabel(f"${name[0]}_{{{name[1:]}}}$ [N]" if name[1:].isdigit() else f"{name} [N]")
-        ax.grid(alpha=0.3)
-        outside_legend(ax)
-    axs[-1, 0].set_xlabel("t [s]")
+        for c, ax in enumerate(axs[j]):
+            lw = 1.0 if c == 0 else 1.6  # the magnified window: thicker lines
+            ax.plot(
+                t,
+                held(run.F_applied[:, j]),
+                drawstyle="steps-post",
+                color=NOISY_RED,
+                lw=0.6 * lw,
+                alpha=0.75,
+                label="applied (noisy, saturated)",
+            )
+            ax.plot(
+                t,
+                held(run.F_cmd[:, j]),
+                drawstyle="steps-post",
+                color=NOMINAL_BLUE,
+                lw=1.2 * lw,
+                label="calculated by the MPC",
+            )
+            for s in (-saturation, saturation):
+                ax.axhline(s, color=SAT_BLACK, ls="--", lw=1.1)
+            ax.plot([], [], color=SAT_BLACK, ls="--", label=f"saturation $\\pm${saturation:g} N")
+            if show_mpc_bounds:
+                for bound in (b.F_min, b.F_max):
+                    ax.axhline(bound, color="0.5", ls=":", lw=0.9)
+                ax.plot([], [], color="0.5", ls=":", label=f"MPC bounds {b.F_min:g}, {b.F_max:g} N")
+            ax.set_ylim(-lim, lim)
+            ax.grid(alpha=0.3)
+        axs[j, 0].set_ylabel(f"${name[0]}_{{{name[1:]}}}$ [N]" if name[1:].isdigit() else f"{name} [N]")
+        if window is not None:
+            axs[j, 0].axvspan(window[0], window[1], color="0.85", zorder=0)
+        outside_legend(axs[j, -1])
+    for c in range(cols):
+        axs[-1, c].set_xlabel("t [s]")
     if run.steps:
         axs[-1, 0].set_xlim(t[0], t[-1])
+    if window is not None:
+        axs[-1, 1].set_xlim(*window)
+        axs[0, 0].set_title("whole run (window shaded)", fontsize=9)
+        axs[0, 1].set_title(f"window {window[0]:.0f}-{window[1]:.0f} s", fontsize=9)
     if title is None:
         title = f"calculated and applied thruster forces (seed {run.seed})"
     fig.suptitle(f"{panel} {title}".strip(), fontsize=11)

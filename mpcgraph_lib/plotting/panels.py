@@ -24,6 +24,7 @@ __all__ = [
     "targets_legend",
     "draw_start_goal",
     "outside_legend",
+    "OUTSIDE_WIDTH",
     "add_inset",
     "panel_title",
 ]
@@ -174,6 +175,10 @@ def draw_start_goal(
         linestyle="none",
         label=goal_label,
     )
+
+
+#: Width in inches a map figure adds for :func:`outside_legend` and :func:`add_inset` beside the map.
+OUTSIDE_WIDTH = 3.6
 
 
 def outside_legend(ax: Axes) -> None:

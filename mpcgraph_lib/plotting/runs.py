@@ -11,6 +11,7 @@ from matplotlib.figure import Figure
 
 from .maps import draw_map, map_figure
 from .panels import (
+    OUTSIDE_WIDTH,
     add_inset,
     draw_route,
     draw_start_goal,
@@ -109,7 +110,7 @@ def fig_trajectory(
         axes in m, equal aspect.
     """
     m, pol = mission.map, mission.policy
-    fig, ax = map_figure(ax, m, size=6.6)
+    fig, ax = map_figure(ax, m, size=6.6, legend=OUTSIDE_WIDTH)
     xmin, ymin, xmax, ymax = m.bounds
     L = arrow_length if arrow_length is not None else 0.05 * max(xmax - xmin, ymax - ymin)
 
