@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .montecarlo import StudyConfig, run_many, wilson_interval
+from .montecarlo import StudyConfig, rate_text, run_many, wilson_interval
 from .scenarios import Scenario
 
 __all__ = ["NoiseReading", "READINGS", "SweepPoint", "sweep", "snr_table", "rate_cell", "crossing_snr"]
@@ -182,11 +182,8 @@ def rate_cell(p: SweepPoint) -> str:
     -------
     str
     """
-    lo, hi = p.wilson95
     fails = ", ".join(f"{r} {c}" for r, c in sorted(p.reasons.items()) if r != "goal")
-    return f"{p.successes}/{p.runs} = {100 * p.rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]" + (
-        f" ({fails})" if fails else ""
-    )
+    return rate_text(p.successes, p.runs) + (f" ({fails})" if fails else "")
 
 
 def snr_table(curves: dict[str, Sequence[SweepPoint]]) -> str:

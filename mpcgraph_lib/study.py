@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import montecarlo
+from .errors import ConfigError
 from .noise import ActuatorNoise
 from .simulate import OUTCOMES, Mission, Run, path_deviation, run_mission
 
@@ -29,6 +30,8 @@ __all__ = [
     "noise_samples",
     "noise_statistics",
     "force_window",
+    "PairedOutcomes",
+    "paired_outcomes",
 ]
 
 
@@ -239,6 +242,73 @@ def analyse_study(
     a.text = _summary_text(a, paper_section)
     a.figures = _figures(a)
     return a
+
+
+@dataclass(frozen=True)
+class PairedOutcomes:
+    """Two studies on the same noise seeds, compared seed by seed.
+
+    Attributes
+    ----------
+    seeds : int
+        Seeds both studies ran.
+    both : int
+        Seeds on which both reached the goal.
+    only_a, only_b : int
+        Seeds on which only study a (only study b) reached the goal.
+    neither : int
+        Seeds on which neither did.
+    p_value : float
+        Two-sided exact McNemar test of equal success rates: the binomial test of ``only_a``
+        among the ``only_a + only_b`` discordant seeds at one half (1 when there are none).
+    """
+
+    seeds: int
+    both: int
+    only_a: int
+    only_b: int
+    neither: int
+    p_value: float
+
+
+def paired_outcomes(rows_a: list[dict], rows_b: list[dict]) -> PairedOutcomes:
+    """Compare two studies of the same mission seed by seed (e.g. two settings, two methods).
+
+    Parameters
+    ----------
+    rows_a, rows_b : list of dict
+        ``results.csv`` rows (:func:`~mpcgraph_lib.montecarlo.read_results`): ``seed`` and
+        ``success``; only the seeds both studies ran are compared.
+
+    Returns
+    -------
+    PairedOutcomes
+
+    Raises
+    ------
+    ConfigError
+        The studies share no seed.
+    """
+    from scipy.stats import binomtest
+
+    a = {int(r["seed"]): bool(r["success"]) for r in rows_a}
+    b = {int(r["seed"]): bool(r["success"]) for r in rows_b}
+    common = sorted(a.keys() & b.keys())
+    if not common:
+        raise ConfigError("the two studies share no noise seed")
+    pairs = [(a[k], b[k]) for k in common]
+    only_a = sum(x and not y for x, y in pairs)
+    only_b = sum(y and not x for x, y in pairs)
+    discordant = only_a + only_b
+    p = float(binomtest(only_a, discordant, 0.5).pvalue) if discordant else 1.0
+    return PairedOutcomes(
+        seeds=len(common),
+        both=sum(x and y for x, y in pairs),
+        only_a=only_a,
+        only_b=only_b,
+        neither=sum(not x and not y for x, y in pairs),
+        p_value=p,
+    )
 
 
 def settings_table(mission: Mission, noise: ActuatorNoise, runs: int, out: str | Path) -> str:

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mpcgraph_lib import scenarios, simulate, study
+from mpcgraph_lib import montecarlo, scenarios, simulate, study
+from mpcgraph_lib.errors import ConfigError
 
 
 @pytest.fixture(scope="module")
@@ -50,3 +51,25 @@ def test_force_window_shows_the_moment_of_the_largest_deviation(mission):
         assert noisy.t[0] <= t0 < t1 <= noisy.t[noisy.steps] + 1e-12
         assert t1 - t0 == pytest.approx(min(width, noisy.t[noisy.steps] - noisy.t[0]))
         assert t0 <= t_far <= t1
+
+
+def test_paired_outcomes_count_seed_by_seed():
+    """Two studies compared on their common seeds: the four counts add up, and the exact McNemar
+    p-value is 1 for identical studies and small when one setting wins every discordant seed."""
+    rows = lambda ok: [{"seed": k, "success": s} for k, s in enumerate(ok)]  # noqa: E731
+    a = rows([True] * 90 + [False] * 10)
+    b = rows([True] * 80 + [False] * 10 + [True] * 5 + [False] * 5)
+    p = study.paired_outcomes(a, b)
+    assert (p.seeds, p.both, p.only_a, p.only_b, p.neither) == (100, 80, 10, 5, 5)
+    assert 0.05 < p.p_value < 1.0
+    assert study.paired_outcomes(a, a).p_value == 1.0 and study.paired_outcomes(a, a).only_a == 0
+    c = rows([True] * 80 + [False] * 20)
+    assert study.paired_outcomes(a, c).p_value < 0.01  # a wins all 10 discordant seeds
+    assert study.paired_outcomes(a, c[:50]).seeds == 50  # only the common seeds
+    with pytest.raises(ConfigError, match="share no noise seed"):
+        study.paired_outcomes(a, [{"seed": 500, "success": True}])
+
+
+def test_rate_text_matches_the_wilson_interval():
+    lo, hi = montecarlo.wilson_interval(971, 1000)
+    assert montecarlo.rate_text(971, 1000) == f"971/1000 = 97.1 % [{100 * lo:.1f}, {100 * hi:.1f}]"
