@@ -19,7 +19,7 @@ from typing import Any
 
 from .resources import cache_dir
 
-__all__ = ["c_compiler", "compile_source", "compile_cached"]
+__all__ = ["c_compiler", "compile_source", "compile_cached", "NumpyFunction"]
 
 
 def c_compiler() -> str | None:
@@ -99,3 +99,82 @@ def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
     cg.add(f)
     so = compile_source(f.name(), cg.dump(), flags)
     return f if so is None else ca.external(f.name(), str(so))
+
+
+class NumpyFunction:
+    """A CasADi SX function on numpy arrays, compiled to C and called through ``ctypes``.
+
+    CasADi's Python call converts every numpy argument to a ``DM`` and back, about 60 µs a call
+    whatever the function; the closed loop calls the plant and the warm start's roll-out at
+    every step.  The generated C function is called here directly on preallocated buffers (a
+    few µs).  It computes the same operations in the same order as CasADi's virtual machine
+    (``-O1``, no fast-math: bit-identical results, tested).  Without a C compiler (and no cached
+    library) it calls the CasADi function itself, with the same results.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        An SX function with dense inputs and outputs.
+
+    Attributes
+    ----------
+    compiled : bool
+        Whether the C library is used.
+    """
+
+    def __init__(self, f: Any) -> None:
+        import ctypes
+
+        import numpy as np
+
+        self.f = f
+        self._shape_out = [f.size_out(i) for i in range(f.n_out())]
+        dense = all(f.sparsity_in(i).is_dense() for i in range(f.n_in())) and all(
+            f.sparsity_out(i).is_dense() for i in range(f.n_out())
+        )
+        self._c = None
+        if dense:
+            import casadi as ca
+
+            cg = ca.CodeGenerator(f.name(), {"with_header": False})
+            cg.add(f)
+            so = compile_source(f.name(), cg.dump())
+            if so is not None:
+                self._lib = ctypes.CDLL(str(so))
+                self._c = getattr(self._lib, f.name())
+                self._c.restype = ctypes.c_int
+                self._c.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        self.compiled = self._c is not None
+        if self.compiled:
+            self._in = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+            self._out = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+            ptr = ctypes.c_void_p
+            arg = [b.ctypes.data for b in self._in] + [None] * (f.sz_arg() - f.n_in())
+            res = [b.ctypes.data for b in self._out] + [None] * (f.sz_res() - f.n_out())
+            self._arg, self._res = (ptr * len(arg))(*arg), (ptr * len(res))(*res)
+            self._iw = np.zeros(max(1, f.sz_iw()), dtype=np.int64)
+            self._w = np.zeros(max(1, f.sz_w()))
+            self._call_args = (self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data, 0)
+
+    def __call__(self, *args: Any) -> Any:
+        """Evaluate on numpy arrays (column-major like CasADi: a (6, N) input as a 6 x N matrix).
+
+        Returns
+        -------
+        ndarray or tuple of ndarray
+            Each output as a 2-D array of its CasADi shape (one output: the array itself).
+        """
+        import numpy as np
+
+        if not self.compiled:
+            outs = [o.full() for o in self.f.call(list(args))]
+        else:
+            for buf, a in zip(self._in, args):
+                buf[:] = np.ravel(a, order="F")
+            if self._c(*self._call_args) != 0:
+                raise RuntimeError(f"compiled function {self.f.name()} failed")
+            outs = [b.reshape(s, order="F").copy() for b, s in zip(self._out, self._shape_out)]
+        return outs[0] if len(outs) == 1 else tuple(outs)
+
+    def __reduce__(self) -> tuple:
+        return (NumpyFunction, (self.f,))

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .codegen import compile_cached
+from .codegen import NumpyFunction, compile_cached
 from .ocp import SOLVERS, MPCConfig, NodeOCP, transcribe
 from .terminal import TerminalIngredients
 from .vessels import Vessel
@@ -167,6 +167,7 @@ class NodeMPC:
         self.vessel, self.config, self.terminal = vessel, cfg, terminal
         #: the transcribed problem
         self.ocp = self._transcribe(vessel, cfg, terminal)
+        self._rollout = NumpyFunction(self.ocp.rollout)  # the warm start's roll-out, compiled
         self.P, self.alpha = self.ocp.P, self.ocp.alpha
         self.solver_name = cfg.solver
         self._paths = {"rti": self._solve_rti, "rti-riccati": self._solve_rti, "ipopt": self._solve_ipopt}
@@ -347,7 +348,7 @@ class NodeMPC:
         ocp = self.ocp
         w = np.zeros(ocp.n_w)
         w[ocp.x_idx[0]] = x0
-        X = np.array(ocp.rollout(x0, np.zeros((self.vessel.n_thrusters, self.config.horizon)))).T
+        X = self._rollout(x0, np.zeros((self.vessel.n_thrusters, self.config.horizon))).T
         w[ocp.x_idx[1:]] = X if np.all(np.isfinite(X)) else x0
         return w
 
@@ -364,7 +365,7 @@ class NodeMPC:
         predicted = out[ocp.x_idx[0]]
         out[ocp.x_idx[0]] = x0
         if np.max(np.abs(predicted - x0)) > 1e-2:  # m, rad, m/s, rad/s: well above model mismatch
-            X = np.array(ocp.rollout(x0, out[ocp.F_idx].T)).T
+            X = self._rollout(x0, out[ocp.F_idx].T).T
             if np.all(np.isfinite(X)):
                 out[ocp.x_idx[1:]] = X
         return out

@@ -23,6 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from .codegen import NumpyFunction
 from .errors import ConfigError
 from .graph import NeighborhoodGraph
 from .maps import Map
@@ -87,9 +88,10 @@ class Mission:
     terminal_reason : str
         Why there are no terminal ingredients (empty when there are).
     mpc : NodeMPC
-    plant : casadi.Function
+    plant : codegen.NumpyFunction
         ``plant(x, F) -> x`` after ``dt``: :func:`~mpcgraph_lib.vessels.discrete_step` with
-        ``plant_substeps`` RK4 steps (see :func:`plant_function`).
+        ``plant_substeps`` RK4 steps (the CasADi function of :func:`plant_function`, compiled
+        and called on numpy arrays; its ``f`` is the CasADi function).
     """
 
     scenario: Scenario
@@ -122,7 +124,7 @@ class Mission:
         (6,) ndarray
             The state after ``dt`` (``plant_substeps`` RK4 steps).
         """
-        return np.array(self.plant(x, F)).ravel()
+        return self.plant(x, F).ravel()
 
 
 def plant_function(vessel: Vessel, dt: float, substeps: int) -> Any:
@@ -245,7 +247,7 @@ def prepare(scenario: Scenario) -> Mission:
     else:
         reason = "terminal = 'scaled-q' in the MPC configuration"
     mpc = NodeMPC(v, scenario.mpc, term)
-    plant = plant_function(v, scenario.mpc.dt, scenario.plant_substeps)
+    plant = NumpyFunction(plant_function(v, scenario.mpc.dt, scenario.plant_substeps))
     return Mission(
         scenario=scenario,
         map=m,
