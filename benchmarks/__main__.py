@@ -174,15 +174,53 @@ def replay(
     }
 
 
+def same_start(mission: simulate.Mission, run: simulate.Run, states: int = 600) -> list[dict]:
+    """At the states of ``run`` every other RTI path's plan from one and the same warm start (the
+    one the default path carries in closed loop): how far the paths' plans differ when they start
+    alike.  The replay lets each path carry its own warm start, so there the paths drift apart as
+    any two closed loops do; here only the QP solvers differ."""
+    sc, pol = mission.scenario, mission.policy
+    ctrl = simulate.NodeMPCController(mission)
+    others = {p: NodeMPC(mission.vessel, with_solver(sc, p).mpc, mission.terminal) for p in RTI_PATHS}
+    others.pop(sc.mpc.solver, None)
+    rel: dict[str, list] = {p: [] for p in others}
+    du: dict[str, list] = {p: [] for p in others}
+    for x, node in zip(run.X[:states], run.node[:states]):
+        before = ctrl.warm
+        a = ctrl.control(x, int(node))
+        args = (x, pol.rects[node], pol.ref[node], float(pol.heading[node]))
+        for path, mpc in others.items():
+            b = mpc.solve(*args, goal_node=int(node) == pol.goal_id, warm=before)
+            if a.success and b.success:
+                J_a, J_b = mission.mpc.objective(a.warm), mpc.objective(b.warm)
+                rel[path].append(abs(J_b - J_a) / max(abs(J_a), 1e-9))
+                du[path].append(float(np.max(np.abs(a.U - b.U))))
+    return [
+        {
+            "scenario": sc.name,
+            "reference": sc.mpc.solver,
+            "solver": path,
+            "states": len(rel[path]),
+            "rel_cost_diff_median": float(np.median(rel[path])),
+            "rel_cost_diff_max": float(np.max(rel[path])),
+            "max_dF_N_median": float(np.median(du[path])),
+            "max_dF_N_max": float(np.max(du[path])),
+        }
+        for path in others
+    ]
+
+
 def quality_table(seed: int = 0, snr: float = 1.0, stride: int = 2, states: int = 600) -> dict:
-    """Per-step suboptimality and same-problem speed-up of every RTI path, and the loop overhead, on both vessels."""
-    rows, loops = [], []
+    """Per-step suboptimality and same-problem speed-up of every RTI path, the paths from one warm
+    start, and the loop overhead, on both vessels."""
+    rows, loops, same = [], [], []
     for name in VESSELS:
         mission, run, loop = noisy_run(name, seed, snr)
         loops.append({"scenario": name, **loop})
         ipopt = NodeMPC(mission.vessel, with_solver(mission.scenario, "ipopt").mpc, mission.terminal)
         rows += [replay(mission, run, path, ipopt, stride, min(states, run.steps)) for path in RTI_PATHS]
-    return {"per_step": rows, "loop": loops}
+        same += same_start(mission, run, min(states, run.steps))
+    return {"per_step": rows, "loop": loops, "same_start": same}
 
 
 def tiled_map(base: maps.Map, k: int) -> maps.Map:
@@ -360,6 +398,12 @@ def print_results(results: dict) -> None:
             f"{r['path_cpu_ms_p90']:7.3f} {r['path_cpu_ms_max']:7.2f} {r['ipopt_cpu_ms_median']:7.2f} "
             f"{r['speedup_same_problem_cpu']:7.1f}x {r['path_ms_median']:8.3f} {r['ipopt_ms_median']:7.2f} "
             f"{r['speedup_same_problem']:7.1f}x"
+        )
+    for r in q.get("same_start", []):
+        print(
+            f"  from {r['reference']}'s warm start at {r['states']} states, {r['scenario']} {r['solver']}: plan cost "
+            f"differs by {r['rel_cost_diff_median']:.1e} (median), {r['rel_cost_diff_max']:.1e} (max) relative; "
+            f"largest force difference {r['max_dF_N_median']:.1e} N (median), {r['max_dF_N_max']:.1e} N (max)"
         )
     for r in q["loop"]:
         print(

@@ -386,7 +386,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     if not notebook_paths():
         raise ConfigError("no notebooks found (run from a clone of the repository)")
-    times = run_notebooks(fast=args.fast, studies=args.fast or args.studies)
+    only = None
+    if args.only is not None:
+        only = [n.strip() for n in args.only.split(",")]
+        known = {p.name[:2] for p in notebook_paths()}
+        bad = [n for n in only if n not in known]
+        if bad:
+            raise ConfigError(f"--only: no notebook numbered {bad[0]!r} (choose from {', '.join(sorted(known))})")
+    times = run_notebooks(fast=args.fast, studies=args.fast or args.studies or only is not None, only=only)
     print(f"ran {len(times)} notebooks in {sum(t for _, t in times):.0f} s")
     return 0
 
@@ -530,6 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument(
         "--studies", action="store_true", help="also the extended studies (robustness curves, trajectory baseline)"
     )
+    sp.add_argument("--only", default=None, help="comma-separated notebook numbers to run, e.g. 05,11 (in order)")
     sp.set_defaults(func=_cmd_reproduce)
     return p
 
@@ -540,9 +548,10 @@ _METHOD_HELP = (
     "path through the route's rectangles, tracked by an NMPC with the same settings); written into summary.json"
 )
 _SOLVER_HELP = (
-    "NMPC solver: rti (default: one Gauss-Newton SQP step per sample, QP by HPIPM), rti-riccati "
-    "(the same step compiled to C with its own Riccati interior-point QP solver; needs a C compiler) "
-    "or ipopt (the full NLP to convergence, about 5-8 times slower); written into summary.json"
+    "NMPC solver: rti-riccati (default: one Gauss-Newton SQP step per sample compiled to C with its own "
+    "Riccati interior-point QP solver; needs a C compiler), rti (the same step, QP by CasADi's HPIPM "
+    "plugin, about 2 times slower) or ipopt (the full NLP to convergence, about 10-20 times slower); "
+    "written into summary.json"
 )
 
 

@@ -54,6 +54,7 @@ __all__ = [
     "PROGRESS_LINE",
     "summarize",
     "wilson_interval",
+    "rate_text",
     "read_results",
     "run_one_seed",
 ]
@@ -149,6 +150,24 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
 
 _MISSIONS: dict[str, Any] = {}
 _BASELINES: dict[str, Any] = {}
+
+
+def rate_text(successes: int, n: int) -> str:
+    """A success rate as reported in the tables: ``k/n = r % [lo, hi]`` (95 % Wilson, in %).
+
+    Parameters
+    ----------
+    successes : int
+        Runs that reached the goal.
+    n : int
+        Runs (> 0).
+
+    Returns
+    -------
+    str
+    """
+    lo, hi = wilson_interval(successes, n)
+    return f"{successes}/{n} = {100 * successes / n:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
 def run_one_seed(

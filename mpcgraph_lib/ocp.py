@@ -80,12 +80,14 @@ class MPCConfig:
         SQP iterations in the sample where the node (rectangle and target) changes, since the
         shifted previous plan is then far from the new problem's solution.
     solver : str
-        One of :data:`SOLVERS`: ``"rti"`` (real-time iteration: one Gauss–Newton SQP step per
-        sample, QP by HPIPM, linearisation compiled to C; a sample whose QP fails is rescued by
-        solving the full NLP with IPOPT), ``"rti-riccati"`` (the same real-time iteration and QP,
-        the whole step -- linearisation and a Riccati-based interior-point QP solver -- compiled
-        to C as one function, :mod:`~mpcgraph_lib.riccati`; a QP it does not solve goes to robust
-        HPIPM) or ``"ipopt"`` (the full NLP solved to convergence, warm-started).
+        One of :data:`SOLVERS`: ``"rti-riccati"`` (the default: real-time iteration, one
+        Gauss–Newton SQP step per sample, the whole step -- linearisation and a Riccati-based
+        interior-point QP solver -- compiled to C as one function, :mod:`~mpcgraph_lib.riccati`;
+        needs a C compiler; a QP it does not solve goes to robust HPIPM, a failed one to IPOPT),
+        ``"rti"`` (the same real-time iteration and QP through CasADi's HPIPM plugin,
+        linearisation compiled to C when a compiler is found; a sample whose QP fails is rescued
+        by solving the full NLP with IPOPT) or ``"ipopt"`` (the full NLP solved to convergence,
+        warm-started).
     """
 
     horizon: int = 20
@@ -101,7 +103,7 @@ class MPCConfig:
     margin: tuple[float, float, float] = (0.02, 0.01, 0.02)
     rti_iterations: int = 1
     rti_switch_iterations: int = 4
-    solver: str = "rti"
+    solver: str = "rti-riccati"
 
     def validate(self, vessel: Vessel) -> None:
         """Raise :class:`ConfigError` for settings that cannot work with a vessel.

@@ -133,7 +133,11 @@ def _streaming_client(nb: Any, path: Path, timeout: int, stream: Any) -> Any:
 
 
 def run_notebooks(
-    fast: bool = False, timeout: int = 6 * 3600, stream: Any = None, studies: bool | None = None
+    fast: bool = False,
+    timeout: int = 6 * 3600,
+    stream: Any = None,
+    studies: bool | None = None,
+    only: list[str] | None = None,
 ) -> list[tuple[str, float]]:
     """Execute the numbered notebooks in order, in place (outputs kept), and return their wall times.
 
@@ -151,6 +155,8 @@ def run_notebooks(
     studies : bool, optional
         Also run the extended studies of :data:`STUDY_NOTEBOOKS` (default: only in the short
         mode, where they take seconds; in full mode they take hours on 2 cores).
+    only : list of str, optional
+        Run only the notebooks with these two-digit numbers (``["05", "11"]``), in order.
 
     Returns
     -------
@@ -165,7 +171,8 @@ def run_notebooks(
     os.environ["MPCGRAPH_PROGRESS"] = "1"
     os.environ.setdefault("MPLBACKEND", "Agg")
     times = []
-    for path in notebook_paths(studies=fast if studies is None else studies):
+    paths = notebook_paths(studies=fast if studies is None else studies)
+    for path in [p for p in paths if only is None or p.name[:2] in only]:
         t0 = time.perf_counter()
         nb = nbformat.read(path, as_version=4)
         _streaming_client(nb, path, timeout, stream or sys.stderr).execute()

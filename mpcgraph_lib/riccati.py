@@ -228,7 +228,7 @@ class RiccatiStep:
         so = compile_source(name, _source(lin, layout, bounds), ("-O3", "-march=native"))
         if so is None and c_compiler() is None:
             raise ConfigError(
-                "solver 'rti-riccati' needs a C compiler and found none ($CC, gcc or cc); install one or set solver rti",
+                "solver 'rti-riccati' needs a C compiler and found none ($CC, gcc or cc); install one (gcc, clang) or set solver rti",
                 arguments=("solver",),
             )
         if so is None:

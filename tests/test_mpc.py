@@ -60,9 +60,10 @@ def test_rti_riccati_without_a_c_compiler_is_one_line_naming_it(tmp_path, monkey
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
     monkeypatch.setenv("PATH", str(tmp_path))  # neither gcc nor cc
     out = tmp_path / "run"
-    argv = ["run", "--scenario", "fully-actuated", "--solver", "rti-riccati", "--no-rrd", "--out", str(out)]
-    assert main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--solver 'rti-riccati' needs a C compiler" in err[0], err
-    assert "gcc" in err[0] and "use --solver rti" in err[0], err
-    assert not out.exists()
+    for solver in (["--solver", "rti-riccati"], []):  # named, and the default
+        argv = ["run", "--scenario", "fully-actuated", *solver, "--no-rrd", "--out", str(out)]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--solver 'rti-riccati' needs a C compiler" in err[0], err
+        assert "gcc" in err[0] and "use --solver rti" in err[0], err
+        assert not out.exists()

@@ -162,3 +162,26 @@ def test_progress_lines_reach_the_terminal_but_not_the_notebook(tmp_path, monkey
     kept = "".join(o.get("text", "") for c in nbformat.read(path, as_version=4).cells for o in c.outputs)
     assert "progress drawn: True" in kept and "a warning" in kept
     assert "runs/s" not in kept and "[#" not in kept, kept
+
+
+def test_only_runs_the_named_notebooks(tmp_path, monkeypatch, capsys):
+    """`mpcgraph reproduce --only 02` runs notebook 02 alone; an unknown number is one line, exit 2."""
+    import nbformat
+
+    from mpcgraph_lib.cli import main
+
+    paths = []
+    for n in ("01", "02"):
+        nb = nbformat.v4.new_notebook()
+        nb.cells = [nbformat.v4.new_code_cell(f"print('notebook {n} ran')")]
+        paths.append(tmp_path / f"{n}_tiny.ipynb")
+        nbformat.write(nb, paths[-1])
+    monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: paths)
+    monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
+    monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
+    monkeypatch.setenv("MPCGRAPH_FAST", "1")
+    assert [name for name, _ in reproduce.run_notebooks(fast=True, only=["02"])] == ["02_tiny.ipynb"]
+    capsys.readouterr()
+    assert main(["reproduce", "--fast", "--only", "7"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["mpcgraph reproduce: error: --only: no notebook numbered '7' (choose from 01, 02)"], err
