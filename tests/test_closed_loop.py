@@ -15,8 +15,8 @@ RUNS = ["fully-actuated", "differential", "differential/ipopt"]
 #: Runs held to every constraint and to the planned route without a recovery.  The differential
 #: scenario with the real-time iteration is not: on its median-rule graph (seed 5) the route turns
 #: through a 1 m x 1 m overlap (nodes 131 -> 27) where the one-iteration RTI plan reverses below
-#: u_min for a few steps and leaves the rectangle once (one recovery); the converged NLP (IPOPT)
-#: on the same graph keeps every constraint.  Notebook 06 reports both.
+#: u_min for a few steps (with solver rti it also left the rectangle once); the converged NLP
+#: (IPOPT) on the same graph keeps every constraint.  Notebook 06 reports both.
 STRICT = {"fully-actuated", "differential/ipopt"}
 
 
