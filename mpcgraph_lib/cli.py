@@ -111,7 +111,7 @@ def _flag_wording(exc: MpcGraphError) -> str:
     for name in exc.arguments:
         flag = _FLAG_OF.get(name, "--" + name.replace("_", "-"))
         msg = re.sub(rf"\bset {name}\b", f"use {flag}", msg)
-        if msg.startswith(name + " "):
+        if msg.startswith((name + " ", name + ":")):
             msg = flag + msg[len(name) :]
     return msg
 
@@ -386,13 +386,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     if not notebook_paths():
         raise ConfigError("no notebooks found (run from a clone of the repository)")
-    only = None
-    if args.only is not None:
-        only = [n.strip() for n in args.only.split(",")]
-        known = {p.name[:2] for p in notebook_paths()}
-        bad = [n for n in only if n not in known]
-        if bad:
-            raise ConfigError(f"--only: no notebook numbered {bad[0]!r} (choose from {', '.join(sorted(known))})")
+    only = None if args.only is None else [n.strip() for n in args.only.split(",")]
     times = run_notebooks(fast=args.fast, studies=args.fast or args.studies or only is not None, only=only)
     print(f"ran {len(times)} notebooks in {sum(t for _, t in times):.0f} s")
     return 0

@@ -17,6 +17,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .resources import cache_dir
 
 __all__ = ["c_compiler", "compile_source", "compile_cached", "NumpyFunction"]
@@ -95,10 +97,17 @@ def compile_cached(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Any:
     """
     import casadi as ca
 
+    so = _library(f, flags)
+    return f if so is None else ca.external(f.name(), str(so))
+
+
+def _library(f: Any, flags: tuple[str, ...] = ("-O1",)) -> Path | None:
+    """CasADi's C code of ``f`` compiled by :func:`compile_source` (``None`` without a compiler)."""
+    import casadi as ca
+
     cg = ca.CodeGenerator(f.name(), {"with_header": False})
     cg.add(f)
-    so = compile_source(f.name(), cg.dump(), flags)
-    return f if so is None else ca.external(f.name(), str(so))
+    return compile_source(f.name(), cg.dump(), flags)
 
 
 class NumpyFunction:
@@ -125,8 +134,6 @@ class NumpyFunction:
     def __init__(self, f: Any) -> None:
         import ctypes
 
-        import numpy as np
-
         self.f = f
         self._shape_out = [f.size_out(i) for i in range(f.n_out())]
         dense = all(f.sparsity_in(i).is_dense() for i in range(f.n_in())) and all(
@@ -134,11 +141,7 @@ class NumpyFunction:
         )
         self._c = None
         if dense:
-            import casadi as ca
-
-            cg = ca.CodeGenerator(f.name(), {"with_header": False})
-            cg.add(f)
-            so = compile_source(f.name(), cg.dump())
+            so = _library(f)
             if so is not None:
                 self._lib = ctypes.CDLL(str(so))
                 self._c = getattr(self._lib, f.name())
@@ -164,8 +167,6 @@ class NumpyFunction:
         ndarray or tuple of ndarray
             Each output as a 2-D array of its CasADi shape (one output: the array itself).
         """
-        import numpy as np
-
         if not self.compiled:
             outs = [o.full() for o in self.f.call(list(args))]
         else:

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .errors import ConfigError
+
 __all__ = [
     "NotebookSettings",
     "STUDY_NOTEBOOKS",
@@ -158,6 +160,11 @@ def run_notebooks(
     only : list of str, optional
         Run only the notebooks with these two-digit numbers (``["05", "11"]``), in order.
 
+    Raises
+    ------
+    ConfigError
+        A number in ``only`` that no notebook has.
+
     Returns
     -------
     list of (str, float)
@@ -172,7 +179,15 @@ def run_notebooks(
     os.environ.setdefault("MPLBACKEND", "Agg")
     times = []
     paths = notebook_paths(studies=fast if studies is None else studies)
-    for path in [p for p in paths if only is None or p.name[:2] in only]:
+    if only is not None:
+        known = sorted({p.name[:2] for p in notebook_paths()})
+        bad = [n for n in only if n not in known]
+        if bad:
+            raise ConfigError(
+                f"only: no notebook numbered {bad[0]!r} (choose from {', '.join(known)})", arguments=("only",)
+            )
+        paths = [p for p in paths if p.name[:2] in only]
+    for path in paths:
         t0 = time.perf_counter()
         nb = nbformat.read(path, as_version=4)
         _streaming_client(nb, path, timeout, stream or sys.stderr).execute()
