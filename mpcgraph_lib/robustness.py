@@ -21,6 +21,7 @@ from typing import Any
 
 from .montecarlo import StudyConfig, rate_text, run_many, wilson_interval
 from .scenarios import Scenario
+from .tracking import check_method
 
 __all__ = ["NoiseReading", "READINGS", "SweepPoint", "sweep", "snr_table", "rate_cell", "crossing_snr"]
 
@@ -94,6 +95,8 @@ class SweepPoint:
         Count of runs by outcome (``goal``, ``collision``, ...).
     out : pathlib.Path
         The study's folder (``results.csv``, ``summary.json``).
+    method : str
+        ``"mpc-graph"`` or ``"trajectory"`` (:data:`~mpcgraph_lib.tracking.METHODS`).
     """
 
     scenario: str
@@ -104,6 +107,7 @@ class SweepPoint:
     wilson95: tuple[float, float]
     reasons: dict[str, int]
     out: Path
+    method: str = "mpc-graph"
 
     @property
     def rate(self) -> float:
@@ -121,8 +125,12 @@ def sweep(
     workers: int | None = None,
     force: bool = False,
     progress: bool = False,
+    method: str = "mpc-graph",
 ) -> list[SweepPoint]:
     """Run (or resume) one study per SNR value and collect the success rates.
+
+    A point is one folder, whoever asks for it: notebook 10 asks for the MPC-Graph points that
+    notebook 08 ran (same scenario, SNR, seeds and noise model) and reads them back.
 
     Parameters
     ----------
@@ -133,7 +141,8 @@ def sweep(
     runs : int
         Runs per point (noise seeds ``seed_base .. seed_base + runs - 1`` at every point).
     out : str or pathlib.Path
-        Root folder; point ``snr`` goes to ``out/<scenario>/<reading>/snr_<snr>``.
+        Root folder; point ``snr`` goes to ``out/<scenario>/<reading>/snr_<snr>`` (MPC-Graph) or
+        ``out/<scenario>/<reading>-<method>/snr_<snr>`` (another method).
     reading : NoiseReading, optional
         Noise model (default: linear SNR, pooled power, one-sample hold).
     seed_base : int, optional
@@ -144,17 +153,26 @@ def sweep(
         Discard a study in a point's folder that has other settings.
     progress : bool, optional
         Draw each study's progress line on stderr.
+    method : str, optional
+        ``"mpc-graph"`` (default) or ``"trajectory"`` (the tracking baseline).
 
     Returns
     -------
     list of SweepPoint
         In the order of ``snrs``.
+
+    Raises
+    ------
+    ConfigError
+        An unknown ``method``, or what :func:`~mpcgraph_lib.montecarlo.run_many` refuses.
     """
     sc = reading.scenario(scenario)
+    method = check_method(method)
+    label = reading.name if method == "mpc-graph" else f"{reading.name}-{method}"
     points = []
     for snr in snrs:
-        folder = Path(out) / scenario.name / reading.name / f"snr_{snr:g}"
-        cfg = StudyConfig(sc, snr=float(snr), snr_db=reading.snr_db, seed_base=seed_base)
+        folder = Path(out) / scenario.name / label / f"snr_{snr:g}"
+        cfg = StudyConfig(sc, snr=float(snr), snr_db=reading.snr_db, seed_base=seed_base, method=method)
         s = run_many(cfg, runs, folder, workers=workers, progress=progress, force=force)
         points.append(
             SweepPoint(
@@ -166,6 +184,7 @@ def sweep(
                 wilson95=wilson_interval(int(s["successes"]), int(s["runs"])),
                 reasons=dict(s["reasons"]),
                 out=folder,
+                method=method,
             )
         )
     return points

@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from mpcgraph_lib import robustness, scenarios
-from mpcgraph_lib.montecarlo import read_results
+from mpcgraph_lib.errors import ConfigError
+from mpcgraph_lib.montecarlo import StudyConfig, read_results, run_many
 
 _BASE = scenarios.get_scenario("fully-actuated")
 NEAR = dataclasses.replace(
@@ -59,6 +60,25 @@ def test_a_point_that_exists_is_read_back_not_run_again(swept):
     assert again[0] == points[0]
     # a rerun would change the timing column (solve_ms_median) of every row
     assert (points[0].out / "results.csv").read_bytes() == before
+
+
+def test_a_point_is_the_same_study_as_a_monte_carlo_run_of_its_settings(swept):
+    # notebook 10 reads notebook 08's MPC-Graph points back: a study of the same scenario, SNR
+    # and seeds asked for through run_many resumes the sweep's folder (no run repeated)
+    out, points = swept
+    before = (points[0].out / "results.csv").read_bytes()
+    summary = run_many(StudyConfig(NEAR, snr=1.0, method="mpc-graph"), RUNS, points[0].out, workers=1)
+    assert summary["successes"] == points[0].successes and summary["method"] == "mpc-graph"
+    assert (points[0].out / "results.csv").read_bytes() == before
+
+
+def test_another_method_gets_its_own_folders(tmp_path):
+    p = robustness.sweep(NEAR, [1.0], 1, tmp_path, workers=1, method="trajectory")[0]
+    assert p.out == tmp_path / NEAR.name / "linear-trajectory" / "snr_1" and p.method == "trajectory"
+    assert json.loads((p.out / "summary.json").read_text())["method"] == "trajectory"
+    assert p.runs == 1 and sum(p.reasons.values()) == 1
+    with pytest.raises(ConfigError, match="unknown method 'rrt'"):
+        robustness.sweep(NEAR, [1.0], 1, tmp_path, workers=1, method="rrt")
 
 
 def test_the_db_reading_of_minus_10_is_the_linear_reading_of_a_tenth(tmp_path):
