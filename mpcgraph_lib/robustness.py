@@ -23,7 +23,27 @@ from .montecarlo import StudyConfig, rate_text, run_many, wilson_interval
 from .scenarios import Scenario
 from .tracking import check_method
 
-__all__ = ["NoiseReading", "READINGS", "SweepPoint", "sweep", "snr_table", "rate_cell", "crossing_snr"]
+__all__ = [
+    "CURVE_SNRS",
+    "RUNS_PER_POINT",
+    "NoiseReading",
+    "READINGS",
+    "SweepPoint",
+    "sweep",
+    "snr_table",
+    "rate_cell",
+    "crossing_snr",
+]
+
+
+#: The SNR values (linear power ratios) of the robustness curves in notebook 08, the paper's
+#: SNR = 1 first, down to noise at which fewer than half of the runs should arrive (notebook 08
+#: checks that they do, in full mode).  Notebook 10 compares the two
+#: methods at the first four, reading notebook 08's MPC-Graph studies back.
+CURVE_SNRS: tuple[float, ...] = (1.0, 0.5, 0.25, 0.1, 0.03, 0.01)
+
+#: Runs per point of the curves (noise seeds 0..199 at every point), in notebooks 08 and 10.
+RUNS_PER_POINT = 200
 
 
 @dataclass(frozen=True)
