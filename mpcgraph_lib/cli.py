@@ -410,7 +410,9 @@ _NO_REPAIR_HELP = "the paper's method alone: no repair phase joining the graph's
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     """The scenario of ``run`` and ``montecarlo``: a built-in one, or a map, vessel, start and goal."""
     p.add_argument(
-        "--scenario", default=None, help="built-in scenario: fully-actuated, differential or differential-paper"
+        "--scenario",
+        default=None,
+        help="built-in scenario: fully-actuated, differential, differential-paper or halifax-fully-actuated",
     )
     p.add_argument("--map", default=None, help="map name or GeoJSON file (with --vessel, --start, --goal)")
     p.add_argument("--vessel", default=None, help="vessel name or TOML file")

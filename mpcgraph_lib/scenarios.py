@@ -144,13 +144,31 @@ SCENARIOS["differential-paper"] = replace(
 )
 
 
+# Notebook 09's mission on a second real coastline: the fully actuated vessel from the outer harbour
+# through the Narrows (5.5 m wide at 1:50) into Bedford Basin, on graph seed 0, which the paper's node
+# generation alone leaves unconnected there (the repair phase, on by default, joins it).
+SCENARIOS["halifax-fully-actuated"] = Scenario(
+    name="halifax-fully-actuated",
+    map="halifax-harbour",
+    vessel="fully-actuated",
+    start=(168.0, 116.0, float(3 * np.pi / 4)),
+    goal=(90.0, 178.0),
+    graph_seed=0,
+    graph=GraphOverrides(),
+    mpc=SCENARIOS["fully-actuated"].mpc,
+    t_max=300.0,
+    description="fully actuated CyberShip II through the Narrows of Halifax Harbour at 1:50",
+)
+
+
 def get_scenario(name: str) -> Scenario:
     """A built-in scenario.
 
     Parameters
     ----------
     name : str
-        ``"fully-actuated"``, ``"differential"`` or ``"differential-paper"``.
+        ``"fully-actuated"``, ``"differential"``, ``"differential-paper"`` or
+        ``"halifax-fully-actuated"`` (notebook 09's mission in Halifax Harbour).
 
     Returns
     -------

@@ -14,7 +14,7 @@ from mpcgraph_lib import scenarios, simulate, tracking
 from mpcgraph_lib.errors import ConfigError
 from mpcgraph_lib.montecarlo import StudyConfig, run_many
 
-SCENARIOS = ["fully-actuated", "differential"]
+SCENARIOS = ["fully-actuated", "differential", "halifax-fully-actuated"]
 
 
 @pytest.fixture(scope="module", params=SCENARIOS)
@@ -34,7 +34,7 @@ def test_nominal_baseline_run_reaches_the_goal_without_collision(nominal):
     assert mission.map.in_workspace(run.X[:, 0], run.X[:, 1]).all()
     assert run.mpc_ok.all()
     assert run.recoveries == ctl.replans and len(ctl.tracking_error) == run.steps  # a re-plan is its recovery
-    if mission.scenario.name == "fully-actuated":
+    if mission.scenario.vessel == "fully-actuated":
         # the vessel followed the first plan: no re-plan, and it arrived near the plan's duration
         assert ctl.replans == 0
         assert max(ctl.tracking_error) < baseline.config.replan_error

@@ -8,13 +8,13 @@ import pytest
 from mpcgraph_lib import policy, scenarios, trajectory
 from mpcgraph_lib.errors import ConfigError, PlanningError
 
-SCENARIOS = ["fully-actuated", "differential"]
+SCENARIOS = ["fully-actuated", "differential", "halifax-fully-actuated"]
 
 
 @pytest.fixture(scope="module", params=SCENARIOS)
-def planned(request, built_graph, vessel):
+def planned(request, vessel):
     sc = scenarios.get_scenario(request.param)
-    m, g = built_graph(sc.map, sc.graph_seed)
+    m, _, g = scenarios.scenario_graph(sc)  # the graph its missions plan on (repair phase included)
     pol = policy.plan(g, sc.start[:2], sc.goal, m)
     v = vessel(sc.vessel)
     cfg = trajectory.TrajectoryConfig(box_margin=sc.mpc.margin[0])
