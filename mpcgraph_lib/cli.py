@@ -78,6 +78,12 @@ _pos_int = _bounded(int, lambda v: v > 0, "a positive integer")
 _prob = _bounded(float, lambda v: 0 < v < 1, "a number in (0, 1)")
 _pos_float = _bounded(float, lambda v: math.isfinite(v) and v > 0, "a positive finite number")
 _nonneg_float = _bounded(float, lambda v: math.isfinite(v) and v >= 0, "a non-negative finite number")
+# "off" (never re-plan) or metres; float("off") raises ValueError, so "off" is kept as itself
+_replan_error = _bounded(
+    lambda t: t if t == "off" else float(t),
+    lambda v: v == "off" or (math.isfinite(v) and v > 0),
+    "a positive number of metres or off",
+)
 
 
 def _numbers(n: int, names: str) -> Callable[[str], tuple[float, ...]]:
@@ -279,11 +285,17 @@ def _with_solver(sc: Any, solver: str | None) -> Any:
     return replace(sc, mpc=replace(sc.mpc, solver=solver))
 
 
-def _controlled_scenario(args: argparse.Namespace) -> Any:
-    """The scenario of ``run`` / ``montecarlo`` with ``--solver`` and ``--no-repair`` applied."""
+def _controlled_scenario(args: argparse.Namespace, method: str) -> Any:
+    """The scenario of ``run`` / ``montecarlo`` with ``--solver``, ``--no-repair`` and
+    ``--replan-error`` applied."""
     sc = _with_solver(_scenario_from_args(args), args.solver)
     if args.no_repair:
         sc = replace(sc, graph=replace(sc.graph, repair=False))
+    if args.replan_error is not None:
+        if method != "trajectory":
+            raise ConfigError(f"--replan-error is a setting of --method trajectory, not of --method {method}")
+        value = None if args.replan_error == "off" else args.replan_error
+        sc = replace(sc, trajectory=replace(sc.trajectory, replan_error=value))
     return sc
 
 
@@ -305,7 +317,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .tracking import check_method, prepare_baseline, run_method
 
     method = _method(args.method)
-    sc = _controlled_scenario(args)
+    sc = _controlled_scenario(args, method)
     noise = ActuatorNoise.for_scenario(sc, args.snr, args.snr_db) if args.snr is not None else None
     out = args.out or Path("runs") / f"{sc.name}-seed{args.seed}"
     prepare_out_dir(out, "summary.json", force=args.force, create=False)  # refuse before the slow part
@@ -341,7 +353,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler is not None:
         raise ConfigError("give either --workers or --scheduler, not both")
     method = _method(args.method)
-    sc = _controlled_scenario(args)
+    sc = _controlled_scenario(args, method)
     cfg = StudyConfig(sc, snr=args.snr, snr_db=args.snr_db, seed_base=args.seed, method=method)
     s = run_many(
         cfg,
@@ -433,6 +445,7 @@ def _snr_db_option(p: argparse.ArgumentParser) -> None:
 def _control_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", default=None, help=_SOLVER_HELP)
     p.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
+    p.add_argument("--replan-error", type=_replan_error, default=None, metavar="M|off", help=_REPLAN_HELP)
     p.add_argument("--no-repair", action="store_true", help=_NO_REPAIR_HELP)
 
 
@@ -539,6 +552,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _POINT_OPTIONS = ("--start", "--goal", "--bbox", "--centre")
+_REPLAN_HELP = (
+    "with --method trajectory: plan again from the vessel's position when it is farther than M metres from "
+    "its reference point, or off (never); default: the scenario's"
+)
 _METHOD_HELP = (
     "mpc-graph (default: one NMPC per rectangle of the route) or trajectory (the baseline: a smooth "
     "path through the route's rectangles, tracked by an NMPC with the same settings); written into summary.json"

@@ -33,7 +33,7 @@ from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -615,9 +615,9 @@ def _finish(
 def summarize(
     rows: list[dict[str, Any]], cfg: StudyConfig, wall_s: float, workers: int, scheduler: str | None
 ) -> dict[str, Any]:
-    """The ``summary.json`` document of a study: its scenario (map name or file, vessel name or
-    file, start pose and goal), noise, success rate with its 95 % Wilson interval, failure
-    reasons, timing and workers.
+    """The ``summary.json`` document of a study: its method (with the trajectory baseline's
+    settings), scenario (map name or file, vessel name or file, start pose and goal), noise,
+    success rate with its 95 % Wilson interval, failure reasons, timing and workers.
 
     Parameters
     ----------
@@ -665,4 +665,6 @@ def summarize(
         "workers": workers,
         "scheduler": scheduler,
         "mpc": {"solver": cfg.scenario.mpc.solver, "horizon": cfg.scenario.mpc.horizon, "dt": cfg.scenario.mpc.dt},
+        # the baseline's path, timing and recovery settings (box_margin None: the NMPC's rectangle margin)
+        "trajectory": asdict(sc.trajectory) if cfg.method == "trajectory" else None,
     }

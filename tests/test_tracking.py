@@ -126,3 +126,47 @@ def test_recording_shows_the_planned_path(tmp_path):
     assert len(strips) == 1 + ctl.replans
     xy = np.asarray(strips[0][0])
     assert np.allclose(xy[0], mission.scenario.start[:2]) and np.allclose(xy[-1], mission.policy.goal)
+
+
+def test_without_replanning_the_baseline_never_plans_again(tmp_path):
+    """``replan_error=None`` switches the recovery off: pushed off its path, the vessel keeps tracking it."""
+    noise = simulate.ActuatorNoise.for_scenario(SHORT, 0.25)
+    counts = {}
+    for value in (0.02, None):
+        sc = dataclasses.replace(SHORT, t_max=5.0, trajectory=dataclasses.replace(SHORT.trajectory, replan_error=value))
+        mission = simulate.prepare(sc)
+        run, ctl = tracking.run_method(mission, "trajectory", seed=1, noise=noise)
+        assert ctl.baseline.config.replan_error == value
+        counts[value] = (ctl.replans, max(ctl.tracking_error))
+    assert counts[0.02][0] > 0  # a 2 cm threshold is crossed under this noise ...
+    assert counts[None][0] == 0 and counts[None][1] > 0.02  # ... and without recovery nothing re-plans
+
+
+@pytest.mark.parametrize("cmd", ["run", "montecarlo"])
+def test_replan_error_option_sets_the_baseline_recovery(cmd, tmp_path, capsys):
+    short = ["--scenario", "fully-actuated", "--method", "trajectory", "--snr", "1"]
+    for value, expected in (("off", None), ("0.5", 0.5)):
+        out = tmp_path / f"{cmd}-{value}"
+        extra = ["--runs", "1", "--quiet"] if cmd == "montecarlo" else ["--no-rrd"]
+        assert run([cmd, *short, "--replan-error", value, "--out", str(out), *extra]) == 0
+        s = json.loads((out / "summary.json").read_text())
+        key = "replan_error" if cmd == "montecarlo" else "replan_error_m"
+        assert s["trajectory"][key] == expected
+    capsys.readouterr()
+    if cmd == "montecarlo":  # the recovery setting is part of the study's identity
+        argv = ["montecarlo", *short, "--replan-error", "0.5", "--runs", "1", "--quiet", "--out"]
+        assert_user_error(capsys, run([*argv, str(tmp_path / f"{cmd}-off")]), "other settings")
+
+
+@pytest.mark.parametrize(
+    "argv, needles",
+    [
+        (["--method", "trajectory", "--replan-error", "-1"], ("--replan-error", "'-1'", "positive number of metres")),
+        (["--method", "trajectory", "--replan-error", "never"], ("--replan-error", "'never'", "or off")),
+        (["--replan-error", "1"], ("--replan-error", "--method trajectory", "--method mpc-graph")),
+    ],
+)
+def test_bad_replan_error_is_a_one_line_cli_error(argv, needles, capsys, tmp_path):
+    out = tmp_path / "o"
+    assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", *argv, "--out", str(out)]), *needles)
+    assert not out.exists()
