@@ -279,7 +279,11 @@ class StudyInterrupted(KeyboardInterrupt):
 
 @contextmanager
 def _signals_stop_the_study() -> Generator[None, None, None]:
-    """SIGTERM and SIGHUP stop the study as Ctrl-C does (only in the main thread, where they arrive)."""
+    """SIGTERM and SIGHUP stop the study as Ctrl-C does (only in the main thread, where they arrive).
+
+    A signal the process was started ignoring stays ignored: under ``nohup`` (SIGHUP ignored) a
+    study outlives the terminal it was started from, as the user asked.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -287,7 +291,11 @@ def _signals_stop_the_study() -> Generator[None, None, None]:
     def stop(signum: int, frame: Any) -> None:
         raise StudyInterrupted(signum)
 
-    old = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    old = {
+        sig: signal.signal(sig, stop)
+        for sig in (signal.SIGTERM, signal.SIGHUP)
+        if signal.getsignal(sig) is not signal.SIG_IGN
+    }
     try:
         yield
     finally:

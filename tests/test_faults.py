@@ -184,8 +184,11 @@ def test_failure_in_the_main_process_stops_the_workers(tmp_path, monkeypatch):
 
 SCRIPT = textwrap.dedent(f"""
     # the ``mpcgraph`` command with one extra built-in scenario (the short one of the tests)
-    import dataclasses, sys
+    import dataclasses, signal, sys
     from mpcgraph_lib import cli, scenarios
+    # as started from a terminal: Ctrl-C raises KeyboardInterrupt even when the test run itself was
+    # started in the background, where a shell starts its jobs with SIGINT ignored (inherited)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     base = scenarios.get_scenario("fully-actuated")
     scenarios.SCENARIOS[{FAST_NAME!r}] = dataclasses.replace(
         base, name={FAST_NAME!r}, t_max={T_MAX!r}, mpc=dataclasses.replace(base.mpc, terminal="scaled-q"))
@@ -476,14 +479,42 @@ def test_sighup_stops_a_study_in_the_main_thread(reference, tmp_path):
         ),
         daemon=True,
     )
-    timer.start()
-    with pytest.raises(montecarlo.StudyInterrupted) as info:
-        run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
+    inherited = signal.signal(signal.SIGHUP, signal.SIG_DFL)  # a terminal's (the test run may be under nohup)
+    try:
+        timer.start()
+        with pytest.raises(montecarlo.StudyInterrupted) as info:
+            run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
+        assert signal.getsignal(signal.SIGHUP) == signal.SIG_DFL  # the handler was put back
+    finally:
+        signal.signal(signal.SIGHUP, inherited)
     assert info.value.signum == signal.SIGHUP
-    assert signal.getsignal(signal.SIGHUP) == signal.SIG_DFL  # the handler was put back
     wait_for(lambda: not (pool_workers(os.getpid()) - before), 5, "the pool workers to end")
     assert 1 <= len(read_results(out / "results.csv")) < RUNS
     run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
+    assert_same_study(reference, out)
+
+
+def test_study_under_nohup_outlives_a_hangup(reference, tmp_path):
+    """Started with SIGHUP ignored (``nohup mpcgraph montecarlo ...``), a study is not stopped
+    by a hangup: it runs to the end, to the reference result, and SIGHUP stays ignored."""
+    out = tmp_path / "nohup"
+    hangups = []
+
+    def hang_up() -> None:
+        wait_for(lambda: data_lines(out / "results.csv") >= 1, 90, "a first result")
+        os.kill(os.getpid(), signal.SIGHUP)
+        hangups.append(data_lines(out / "results.csv"))  # runs finished when it arrived
+
+    inherited = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        timer = threading.Thread(target=hang_up, daemon=True)
+        timer.start()
+        run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=2, progress=False)
+        timer.join(5)
+        assert signal.getsignal(signal.SIGHUP) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGHUP, inherited)
+    assert len(hangups) == 1 and hangups[0] < RUNS  # the hangup arrived while the study ran
     assert_same_study(reference, out)
 
 
