@@ -294,8 +294,9 @@ def _controlled_scenario(args: argparse.Namespace, method: str) -> Any:
     if args.replan_error is not None:
         if method != "trajectory":
             raise ConfigError(f"--replan-error is a setting of --method trajectory, not of --method {method}")
-        value = None if args.replan_error == "off" else args.replan_error
-        sc = replace(sc, trajectory=replace(sc.trajectory, replan_error=value))
+        from .scenarios import with_replan_error
+
+        sc = with_replan_error(sc, None if args.replan_error == "off" else args.replan_error)
     return sc
 
 

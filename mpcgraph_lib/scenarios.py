@@ -31,6 +31,7 @@ __all__ = [
     "SCENARIOS",
     "get_scenario",
     "custom_scenario",
+    "with_replan_error",
     "mpc_weights",
     "SeedSpread",
     "median_graph_seed",
@@ -204,6 +205,30 @@ def custom_scenario(
     """
     base = Scenario(name="custom", map=map_name, vessel=vessel_name, start=tuple(start), goal=tuple(goal))
     return replace(base, **overrides)
+
+
+def with_replan_error(scenario: Scenario, replan_error: float | None) -> Scenario:
+    """The scenario with the trajectory baseline's recovery threshold replaced.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    replan_error : float or None
+        Distance in m from the reference point beyond which the baseline plans again from the
+        vessel's position; ``None``: never (no recovery).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ConfigError
+        A threshold that is not a positive number of metres.
+    """
+    trajectory = replace(scenario.trajectory, replan_error=replan_error)
+    trajectory.validate()
+    return replace(scenario, trajectory=trajectory)
 
 
 def mpc_weights(vessel: Vessel, config: MPCConfig | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -170,3 +170,13 @@ def test_bad_replan_error_is_a_one_line_cli_error(argv, needles, capsys, tmp_pat
     out = tmp_path / "o"
     assert_user_error(capsys, run(["run", "--scenario", "fully-actuated", *argv, "--out", str(out)]), *needles)
     assert not out.exists()
+
+
+def test_with_replan_error_replaces_only_the_recovery_and_checks_it():
+    sc = scenarios.get_scenario("differential")
+    off = scenarios.with_replan_error(sc, None)
+    assert off.trajectory.replan_error is None
+    assert dataclasses.replace(off.trajectory, replan_error=sc.trajectory.replan_error) == sc.trajectory
+    assert dataclasses.replace(off, trajectory=sc.trajectory) == sc
+    with pytest.raises(ConfigError, match="replan_error must be a positive number of metres"):
+        scenarios.with_replan_error(sc, -1.0)
