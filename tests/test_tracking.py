@@ -133,7 +133,7 @@ def test_without_replanning_the_baseline_never_plans_again(tmp_path):
     noise = simulate.ActuatorNoise.for_scenario(SHORT, 0.25)
     counts = {}
     for value in (0.02, None):
-        sc = dataclasses.replace(SHORT, t_max=5.0, trajectory=dataclasses.replace(SHORT.trajectory, replan_error=value))
+        sc = scenarios.with_replan_error(dataclasses.replace(SHORT, t_max=5.0), value)
         mission = simulate.prepare(sc)
         run, ctl = tracking.run_method(mission, "trajectory", seed=1, noise=noise)
         assert ctl.baseline.config.replan_error == value
