@@ -13,9 +13,10 @@ steps of ``dt``::
           F_min <= F_k <= F_max                        (hard)                           (20d)
           x~_N^T P x~_N <= alpha + s                   terminal region, goal node only  (10)
 
-The state constraints are softened with non-negative slacks (exact L1 penalty ``rho`` plus a
-small quadratic term) so the problem stays feasible after a noise kick; with the default
-``rho`` the slacks are zero whenever the hard problem is feasible.  ``P`` is the
+The state constraints are softened with non-negative slacks, one per softened row (exact L1
+penalty ``rho`` plus a small quadratic term: HPIPM's soft-constraint form), so the problem stays
+feasible after a noise kick; with the default ``rho`` the slacks are zero whenever the hard
+problem is feasible.  ``P`` is the
 Chen–Allgöwer terminal weight where it exists (fully actuated vessel) and
 ``terminal_scale * Q`` otherwise.
 
@@ -40,7 +41,7 @@ __all__ = ["MPCConfig", "NodeOCP", "SOLVERS", "transcribe", "transcribe_tracking
 
 #: Solver configurations understood by :class:`~mpcgraph_lib.mpc.NodeMPC` (a new solver path
 #: adds its name here and its ``_solve_<name>`` method there).
-SOLVERS = ("rti", "rti-riccati", "ipopt")
+SOLVERS = ("sqp-hpipm", "rti", "ipopt")
 
 
 @dataclass(frozen=True)
@@ -75,19 +76,23 @@ class MPCConfig:
         NMPC, so that the plant keeps the true constraints despite the one-step linearisation of
         the real-time iteration and the coarser prediction integrator.
     rti_iterations : int
-        SQP iterations per sample of the real-time iteration (1 = classic RTI).
+        SQP iterations per sample at most (Gauss–Newton steps from the shifted previous plan; 1
+        with ``sqp_tol = None`` is the classic real-time iteration).
     rti_switch_iterations : int
-        SQP iterations in the sample where the node (rectangle and target) changes, since the
-        shifted previous plan is then far from the new problem's solution.
+        SQP iterations at most in the sample where the node (rectangle and target) changes,
+        since the shifted previous plan is then far from the new problem's solution.
+    sqp_tol : float or None
+        The SQP iterations of a sample stop when the step's largest entry (states in m, rad,
+        m/s, rad/s; thrusts in N) is at most this; ``None``: always the full count.
     solver : str
-        One of :data:`SOLVERS`: ``"rti-riccati"`` (the default: real-time iteration, one
-        Gauss–Newton SQP step per sample, the whole step -- linearisation and a Riccati-based
-        interior-point QP solver -- compiled to C as one function, :mod:`~mpcgraph_lib.riccati`;
-        needs a C compiler; a QP it does not solve goes to robust HPIPM, a failed one to IPOPT),
-        ``"rti"`` (the same real-time iteration and QP through CasADi's HPIPM plugin,
-        linearisation compiled to C when a compiler is found; a sample whose QP fails is rescued
-        by solving the full NLP with IPOPT) or ``"ipopt"`` (the full NLP solved to convergence,
-        warm-started).
+        One of :data:`SOLVERS`: ``"sqp-hpipm"`` (the default: Gauss–Newton SQP, the whole
+        sample -- linearisation, HPIPM's OCP QP interior-point method called through its C
+        API, the iterations and their stopping rule -- compiled to C as one function,
+        :mod:`~mpcgraph_lib.hpipm`; needs a C compiler; a QP the fast HPIPM mode does not
+        solve goes to its robust mode, a failed one to IPOPT), ``"rti"`` (the same iterations
+        with the QP through CasADi's HPIPM plugin, linearisation compiled to C when a compiler
+        is found; a sample whose QP fails is rescued by solving the full NLP with IPOPT) or
+        ``"ipopt"`` (the full NLP solved to convergence, warm-started).
     """
 
     horizon: int = 20
@@ -103,7 +108,8 @@ class MPCConfig:
     margin: tuple[float, float, float] = (0.02, 0.01, 0.02)
     rti_iterations: int = 1
     rti_switch_iterations: int = 4
-    solver: str = "rti-riccati"
+    sqp_tol: float | None = 1e-2
+    solver: str = "sqp-hpipm"
 
     def validate(self, vessel: Vessel) -> None:
         """Raise :class:`ConfigError` for settings that cannot work with a vessel.
@@ -136,6 +142,8 @@ class MPCConfig:
                 f"rti_iterations and rti_switch_iterations must be positive integers, "
                 f"got {self.rti_iterations!r}, {self.rti_switch_iterations!r}"
             )
+        if self.sqp_tol is not None and not (math.isfinite(self.sqp_tol) and self.sqp_tol >= 0):
+            raise ConfigError(f"sqp_tol must be None or a non-negative number, got {self.sqp_tol!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"unknown solver {self.solver!r} (choose from {', '.join(SOLVERS)})")
 
@@ -194,6 +202,20 @@ class NodeOCP:
         Terminal weight.
     alpha : float or None
         Terminal-region level (``None``: no terminal set).
+    box_states : (nb,) int ndarray
+        The state entries of ``x_1 .. x_N`` under soft two-sided bounds (0, 1: position; 3:
+        surge; 5: yaw rate), the same at every stage.
+    box_bounds : casadi.Function
+        ``p -> (lo, hi)``, the bounds of those entries (margins applied) in their units.
+    box_slacks : (N, nb) int ndarray
+        Where in ``w`` the slack of each bound of ``x_{k+1}`` is (row ``k``): one slack per bound
+        pair, ``lo - s <= x[j] <= hi + s``, penalised by ``soft_l1 s + soft_l2 s^2``.
+    terminal_row : casadi.Function or None
+        ``(x_N, p) -> h``, the terminal-region row ``h <= s_T`` (``None``: no terminal set).
+    terminal_slack : int
+        Where ``s_T`` is in ``w`` (-1 without a terminal set).
+    soft : tuple of float
+        ``(soft_l1, soft_l2)`` of the configuration.
     """
 
     nlp: dict[str, Any]
@@ -212,6 +234,12 @@ class NodeOCP:
     rollout: Any
     P: np.ndarray
     alpha: float | None
+    box_states: np.ndarray
+    box_bounds: Any
+    box_slacks: np.ndarray
+    terminal_row: Any
+    terminal_slack: int
+    soft: tuple[float, float]
 
     @property
     def n_w(self) -> int:
@@ -288,14 +316,20 @@ def transcribe(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients 
     xs, Fs = ca.SX.sym("x", nx), ca.SX.sym("F", nF)
     step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
     p = ca.SX.sym("p", nx + 4 + 3 + 1)
+    box = _SoftBox.of(vessel, cfg, p, rectangle=True)
     Q, R = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd))
+    h_T = None
+    if use_set:
+        eT = error_state(xs, p[10:12], p[12], CASADI)
+        # soft terminal region (10), active only when p[13] = 1 (goal node)
+        h_T = ca.Function("terminal_row", [xs, p], [p[13] * (ca.mtimes([eT.T, ca.DM(P), eT]) - alpha)])
     blocks = _Blocks()
     J = 0
     X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
     for k in range(N):
-        terminal_set = use_set and k == N - 1
-        U = ca.SX.sym(f"u{k}", nF + 2 + (1 if terminal_set else 0))
-        Fk = U[:nF]
+        terminal_set = h_T is not None and k == N - 1
+        U = ca.SX.sym(f"u{k}", nF + box.n + (1 if terminal_set else 0))
+        Fk, Sk = U[:nF], U[nF : nF + box.n]
         blocks.add_w(k, X[k], [-ca.inf] * nx, [ca.inf] * nx)
         blocks.add_w(
             k,
@@ -305,55 +339,73 @@ def transcribe(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients 
         )
         ek = error_state(X[k], p[10:12], p[12], CASADI)
         J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
-        J += cfg.soft_l1 * (U[nF] + U[nF + 1]) + cfg.soft_l2 * (U[nF] ** 2 + U[nF + 1] ** 2)
+        J += box.penalty(Sk)
         xn = step(X[k], Fk)
         blocks.add_g(k, _GAP, X[k + 1] - xn, [0.0] * nx, [0.0] * nx)
         if k == 0:
             blocks.add_g(k, _PIN, X[0] - p[0:6], [0.0] * nx, [0.0] * nx)
-        blocks.add_g(k, _BOX, _box_constraints(vessel, cfg, xn, p[6:10], U[nF], U[nF + 1]), [0.0] * 8, [ca.inf] * 8)
+        blocks.add_g(k, _BOX, box.rows(xn, Sk), [0.0] * 2 * box.n, [ca.inf] * 2 * box.n)
         if terminal_set:
-            sT = U[nF + 2]
-            eN = error_state(xn, p[10:12], p[12], CASADI)
-            # soft terminal region (10), active only when p[13] = 1 (goal node)
-            blocks.add_g(k, _TERMINAL, p[13] * (ca.mtimes([eN.T, ca.DM(P), eN]) - alpha) - sT, [-ca.inf], [0.0])
-            J += cfg.soft_l1 * sT + cfg.soft_l2 * sT**2
+            sT = U[nF + box.n]
+            blocks.add_g(k, _TERMINAL, h_T(xn, p) - sT, [-ca.inf], [0.0])
+            J += box.penalty(sT)
     blocks.add_w(N, X[N], [-ca.inf] * nx, [ca.inf] * nx)
     eN = error_state(X[N], p[10:12], p[12], CASADI)
     J += ca.mtimes([eN.T, ca.DM(P), eN])
-    return _ocp(blocks, {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}, step, N, nF, P, alpha)
+    nlp = {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}
+    return _ocp(blocks, nlp, step, N, nF, P, alpha, box, h_T)
 
 
-def _box_constraints(vessel: Vessel, cfg: MPCConfig, xn: Any, rect: Any, sp: Any, sv: Any) -> Any:
-    """Soft rectangle (20a) and surge / yaw-rate bounds (20b-c) on ``x_{k+1}``, each ``>= 0``.
+@dataclass(frozen=True)
+class _SoftBox:
+    """Soft two-sided bounds ``lo - s <= x[j] <= hi + s`` on state entries ``j`` of ``x_1 .. x_N``.
 
-    Two slacks per stage: ``sp`` (m) shared by the four rectangle sides, ``sv`` shared by the
-    surge (m/s) and yaw-rate (rad/s) bounds -- an exact L1 penalty on the stage's largest
-    violation of each kind, with nF + 2 QP inputs per stage instead of nF + 4.
+    One description for the NLP's rows (:meth:`rows`, IPOPT and CasADi's HPIPM plugin) and for
+    the state bounds with HPIPM's own slacks (:mod:`~mpcgraph_lib.hpipm`): the same problem.
     """
-    import casadi as ca
 
-    mp = cfg.margin[0]
-    return ca.vertcat(
-        xn[0] + sp - rect[0] - mp,
-        rect[2] - mp - xn[0] + sp,
-        xn[1] + sp - rect[1] - mp,
-        rect[3] - mp - xn[1] + sp,
-        _velocity_constraints(vessel, cfg, xn, sv),
-    )
+    states: tuple[int, ...]
+    lo: Any
+    hi: Any
+    p: Any
+    soft: tuple[float, float]
 
+    @property
+    def n(self) -> int:
+        return len(self.states)
 
-def _velocity_constraints(vessel: Vessel, cfg: MPCConfig, xn: Any, sv: Any) -> Any:
-    """Soft surge (m/s) and yaw-rate (rad/s) bounds (20b-c) on ``x_{k+1}`` sharing the slack ``sv``, each ``>= 0``."""
-    import casadi as ca
+    @classmethod
+    def of(cls, vessel: Vessel, cfg: MPCConfig, p: Any, rectangle: bool) -> _SoftBox:
+        """The rectangle (20a, ``p[6:10]``, when ``rectangle``) and surge / yaw-rate bounds (20b-c),
+        tightened by the configuration's margins (m, m/s, rad/s)."""
+        import casadi as ca
 
-    b = vessel.bounds
-    mu, mr = cfg.margin[1], cfg.margin[2]
-    return ca.vertcat(
-        xn[3] + sv - b.u_min - mu,
-        b.u_max - mu - xn[3] + sv,
-        xn[5] + sv - b.r_min - mr,
-        b.r_max - mr - xn[5] + sv,
-    )
+        b, (mp, mu, mr) = vessel.bounds, cfg.margin
+        lo, hi, states = [b.u_min + mu, b.r_min + mr], [b.u_max - mu, b.r_max - mr], (3, 5)
+        if rectangle:
+            lo, hi, states = [p[6] + mp, p[7] + mp, *lo], [p[8] - mp, p[9] - mp, *hi], (0, 1, *states)
+        return cls(states, ca.vertcat(*lo), ca.vertcat(*hi), p, (cfg.soft_l1, cfg.soft_l2))
+
+    def rows(self, xn: Any, s: Any) -> Any:
+        """The NLP's rows, each ``>= 0``: ``x[j] + s_j - lo_j`` and ``hi_j - x[j] + s_j`` for every ``j``."""
+        import casadi as ca
+
+        out = []
+        for i, j in enumerate(self.states):
+            out += [xn[j] + s[i] - self.lo[i], self.hi[i] - xn[j] + s[i]]
+        return ca.vertcat(*out)
+
+    def penalty(self, s: Any) -> Any:
+        """``soft_l1 sum(s) + soft_l2 sum(s^2)`` (exact L1 penalty and a small quadratic term)."""
+        import casadi as ca
+
+        return self.soft[0] * ca.sum1(s) + self.soft[1] * ca.sumsqr(s)
+
+    def function(self) -> Any:
+        """``p -> (lo, hi)`` as a CasADi function."""
+        import casadi as ca
+
+        return ca.Function("box_bounds", [self.p], [self.lo, self.hi])
 
 
 def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None = None) -> NodeOCP:
@@ -363,7 +415,8 @@ def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIng
     bounds as :func:`transcribe`, with a moving reference instead of a target frame and no
     rectangle: the parameters are ``p = [x_0 (6), x_ref,0 (6), ..., x_ref,N (6)]`` and the error
     of stage ``k`` is the :func:`~mpcgraph_lib.vessels.error_state` in the frame of
-    ``x_ref,k`` minus the reference velocities ``[u_ref, v_ref, r_ref]``.  One slack per stage.
+    ``x_ref,k`` minus the reference velocities ``[u_ref, v_ref, r_ref]``.  Two slacks per stage
+    (surge, yaw rate).
 
     Parameters
     ----------
@@ -395,31 +448,36 @@ def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIng
     def err(xk: Any, ref: Any) -> Any:
         return error_state(xk, ref[0:2], ref[2], CASADI) - ca.vertcat(0, 0, 0, ref[3], ref[4], ref[5])
 
+    box = _SoftBox.of(vessel, cfg, p, rectangle=False)
     blocks = _Blocks()
     J = 0
     X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
     for k in range(N):
-        U = ca.SX.sym(f"u{k}", nF + 1)
-        Fk, sv = U[:nF], U[nF]
+        U = ca.SX.sym(f"u{k}", nF + box.n)
+        Fk, Sk = U[:nF], U[nF:]
         blocks.add_w(k, X[k], [-ca.inf] * nx, [ca.inf] * nx)
-        blocks.add_w(k, U, [vessel.bounds.F_min] * nF + [0.0], [vessel.bounds.F_max] * nF + [ca.inf])
+        blocks.add_w(k, U, [vessel.bounds.F_min] * nF + [0.0] * box.n, [vessel.bounds.F_max] * nF + [ca.inf] * box.n)
         ek = err(X[k], refs[k])
         J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
-        J += cfg.soft_l1 * sv + cfg.soft_l2 * sv**2
+        J += box.penalty(Sk)
         xn = step(X[k], Fk)
         blocks.add_g(k, _GAP, X[k + 1] - xn, [0.0] * nx, [0.0] * nx)
         if k == 0:
             blocks.add_g(k, _PIN, X[0] - p[0:6], [0.0] * nx, [0.0] * nx)
-        blocks.add_g(k, _BOX, _velocity_constraints(vessel, cfg, xn, sv), [0.0] * 4, [ca.inf] * 4)
+        blocks.add_g(k, _BOX, box.rows(xn, Sk), [0.0] * 2 * box.n, [ca.inf] * 2 * box.n)
     blocks.add_w(N, X[N], [-ca.inf] * nx, [ca.inf] * nx)
     eN = err(X[N], refs[N])
     J += ca.mtimes([eN.T, ca.DM(P), eN])
-    return _ocp(blocks, {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}, step, N, nF, P, None)
+    nlp = {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}
+    return _ocp(blocks, nlp, step, N, nF, P, None, box, None)
 
 
-def _ocp(blocks: _Blocks, nlp: dict[str, Any], step: Any, N: int, nF: int, P: Any, alpha: Any) -> NodeOCP:
+def _ocp(
+    blocks: _Blocks, nlp: dict[str, Any], step: Any, N: int, nF: int, P: Any, alpha: Any, box: _SoftBox, h_T: Any
+) -> NodeOCP:
     """The :class:`NodeOCP` of finished blocks: bounds as arrays, index and shift maps."""
     nx, lab = 6, blocks.w_lab
+    slots = [[i for i, (k, j) in enumerate(lab) if k == kk and j >= nx + nF] for kk in range(N)]
     return NodeOCP(
         nlp=nlp,
         lbw=np.array(blocks.lbw, dtype=float),
@@ -437,6 +495,12 @@ def _ocp(blocks: _Blocks, nlp: dict[str, Any], step: Any, N: int, nF: int, P: An
         rollout=step.mapaccum("rollout", N),
         P=P,
         alpha=alpha,
+        box_states=np.array(box.states, dtype=np.int64),
+        box_bounds=box.function(),
+        box_slacks=np.array([sl[: box.n] for sl in slots], dtype=np.int64),
+        terminal_row=h_T,
+        terminal_slack=slots[N - 1][box.n] if h_T is not None else -1,
+        soft=box.soft,
     )
 
 
