@@ -1,6 +1,6 @@
-"""C code compiled once and cached: the NMPC's linearisation and the ``rti-riccati`` step.
+"""C code compiled once and cached: the NMPC's linearisation and the ``sqp-hpipm`` step.
 
-Generated C (CasADi's code generator, or the source :mod:`~mpcgraph_lib.riccati` assembles) is
+Generated C (CasADi's code generator, or the source :mod:`~mpcgraph_lib.hpipm` assembles) is
 hashed together with the compiler flags and the CasADi version and compiled into
 ``<cache>/<name>_<hash>.so`` (:func:`~mpcgraph_lib.resources.cache_dir`).  The library is written
 to a temporary name and renamed, so concurrent Monte Carlo workers can race safely, and later
@@ -35,7 +35,7 @@ def c_compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
-def compile_source(name: str, src: str, flags: tuple[str, ...] = ("-O1",)) -> Path | None:
+def compile_source(name: str, src: str, flags: tuple[str, ...] = ("-O1",), libs: tuple[str, ...] = ()) -> Path | None:
     """Compile C source to a shared library in the cache once, keyed by its hash.
 
     Parameters
@@ -46,6 +46,8 @@ def compile_source(name: str, src: str, flags: tuple[str, ...] = ("-O1",)) -> Pa
         C source (CasADi's bundled headers are on the include path).
     flags : tuple of str, optional
         Compiler flags.
+    libs : tuple of str, optional
+        Linker arguments after the source (``-L``, ``-l``, ``-Wl,...``).
 
     Returns
     -------
@@ -54,7 +56,7 @@ def compile_source(name: str, src: str, flags: tuple[str, ...] = ("-O1",)) -> Pa
     """
     import casadi as ca
 
-    key = hashlib.sha1((src + " ".join(flags) + ca.__version__).encode()).hexdigest()[:16]
+    key = hashlib.sha1((src + " ".join(flags + libs) + ca.__version__).encode()).hexdigest()[:16]
     cache = cache_dir()
     so = cache / f"{name}_{key}.so"
     if so.exists():
@@ -69,7 +71,7 @@ def compile_source(name: str, src: str, flags: tuple[str, ...] = ("-O1",)) -> Pa
     c_file.write_text(src)
     include = os.path.join(os.path.dirname(ca.__file__), "include")
     try:
-        cmd = [cc, "-fPIC", "-shared", *flags, f"-I{include}", str(c_file), "-o", str(tmp_so), "-lm"]
+        cmd = [cc, "-fPIC", "-shared", *flags, f"-I{include}", str(c_file), "-o", str(tmp_so), *libs, "-lm"]
         subprocess.run(cmd, check=True, capture_output=True)
         os.replace(tmp_so, so)
     except (OSError, subprocess.CalledProcessError):

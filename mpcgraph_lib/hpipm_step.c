@@ -1,0 +1,292 @@
+/* The SQP step of mpcgraph's NMPC in C (see hpipm.py): Gauss-Newton SQP iterations whose QPs are
+   solved by HPIPM's OCP QP interior-point method, called through its C API (the libhpipm and
+   libblasfeo shipped in the CasADi wheel).  hpipm.py prepends the CasADi-generated function
+   QP_FUN (the stage blocks of the QP at an iterate), the sizes and the index tables.
+
+   HPIPM's dimensions, QP, solution, arguments and workspaces are made once by mpc_create and
+   reused by every call; a call writes only the numbers.  Stage 0 has no state (the measured
+   state is eliminated), stages 1..NS have soft two-sided bounds on the states BOX_IDX, stage NS
+   one soft general row when NT = 1 (the terminal region, linearised). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hpipm_d_ocp_qp.h"
+#include "hpipm_d_ocp_qp_dim.h"
+#include "hpipm_d_ocp_qp_ipm.h"
+#include "hpipm_d_ocp_qp_sol.h"
+
+#define NXS 6
+#define NSMAX (NB + NT)
+#define MAXI(a, b) ((a) > (b) ? (a) : (b))
+
+/* the outputs of QP_FUN, in order, and their sizes */
+enum { O_B, O_b, O_A, O_Q, O_q, O_R, O_r, O_lbu, O_ubu, O_lbx, O_ubx, O_C, O_ug, N_OUT };
+static const int OUT_SIZE[N_OUT] = {
+    NS * NXS * NF, NS * NXS, MAXI(NS - 1, 1) * NXS * NXS, NS * NXS * NXS, NS * NXS, NS * NF * NF, NS * NF,
+    NS * NF, NS * NF, NS * NB, NS * NB, NXS, 1};
+
+typedef struct {
+  struct d_ocp_qp_dim dim;
+  struct d_ocp_qp qp;
+  struct d_ocp_qp_sol sol;
+  struct d_ocp_qp_ipm_arg arg[2]; /* 0: the configured mode, 1: ROBUST (retry) */
+  struct d_ocp_qp_ipm_ws ws[2];
+  void *mem[7];
+  double *out[N_OUT];
+  const double *fun_arg[QP_SZ_ARG];
+  double *fun_res[QP_SZ_RES];
+  long long int fun_iw[QP_SZ_IW + 1];
+  double fun_w[QP_SZ_W + 1];
+  double w[NWV], w_try[NWV], dw[NWV];
+  const double *m_arg[MERIT_SZ_ARG];
+  double *m_res[MERIT_SZ_RES];
+  long long int m_iw[MERIT_SZ_IW + 1];
+  double m_w[MERIT_SZ_W + 1];
+  double m_J, m_gap, m_s[NS * NB + NT];
+  int warm, solved; /* dual warm start configured; the solution holds a QP's multipliers */
+} ctx_t;
+
+void mpc_free(void *p) {
+  ctx_t *c = (ctx_t *)p;
+  if (!c) return;
+  for (int i = 0; i < 7; ++i) free(c->mem[i]);
+  for (int i = 0; i < N_OUT; ++i) free(c->out[i]);
+  free(c);
+}
+
+static void *zalloc(size_t n) { return calloc(1, n > 0 ? n : 1); }
+
+static void set_arg(struct d_ocp_qp_ipm_arg *arg, int mode, int iter_max, const double *tol, int warm, double mu0) {
+  d_ocp_qp_ipm_arg_set_default((enum hpipm_mode)mode, arg);
+  d_ocp_qp_ipm_arg_set_iter_max(&iter_max, arg);
+  d_ocp_qp_ipm_arg_set_warm_start(&warm, arg);
+  if (mu0 > 0) d_ocp_qp_ipm_arg_set_mu0(&mu0, arg);
+  double ts = tol[0], te = tol[1], ti = tol[2], tc = tol[3];
+  d_ocp_qp_ipm_arg_set_tol_stat(&ts, arg);
+  d_ocp_qp_ipm_arg_set_tol_eq(&te, arg);
+  d_ocp_qp_ipm_arg_set_tol_ineq(&ti, arg);
+  d_ocp_qp_ipm_arg_set_tol_comp(&tc, arg);
+}
+
+/* settings: [mode, iter_max, tol_stat, tol_eq, tol_ineq, tol_comp, robust iter_max, warm start
+   (0: cold, 2: from the last QP's multipliers and slacks), mu0 (0: HPIPM's default)] */
+void *mpc_create(const double *settings) {
+  ctx_t *c = (ctx_t *)zalloc(sizeof(ctx_t));
+  if (!c) return NULL;
+  int nx[NS + 1], nu[NS + 1], nbx[NS + 1], nbu[NS + 1], ng[NS + 1], ns[NS + 1];
+  for (int k = 0; k <= NS; ++k) {
+    nx[k] = k == 0 ? 0 : NXS;
+    nu[k] = k < NS ? NF : 0;
+    nbu[k] = nu[k];
+    nbx[k] = k == 0 ? 0 : NB;
+    ng[k] = k == NS ? NT : 0;
+    ns[k] = k == 0 ? 0 : NB + (k == NS ? NT : 0);
+  }
+  c->mem[0] = zalloc(d_ocp_qp_dim_memsize(NS));
+  d_ocp_qp_dim_create(NS, &c->dim, c->mem[0]);
+  d_ocp_qp_dim_set_all(nx, nu, nbx, nbu, ng, ns, &c->dim);
+  c->mem[1] = zalloc(d_ocp_qp_memsize(&c->dim));
+  d_ocp_qp_create(&c->dim, &c->qp, c->mem[1]);
+  c->mem[2] = zalloc(d_ocp_qp_sol_memsize(&c->dim));
+  d_ocp_qp_sol_create(&c->dim, &c->sol, c->mem[2]);
+  for (int a = 0; a < 2; ++a) {
+    c->mem[3 + a] = zalloc(d_ocp_qp_ipm_arg_memsize(&c->dim));
+    d_ocp_qp_ipm_arg_create(&c->dim, &c->arg[a], c->mem[3 + a]);
+  }
+  c->warm = (int)settings[7];
+  set_arg(&c->arg[0], (int)settings[0], (int)settings[1], settings + 2, c->warm, settings[8]);
+  set_arg(&c->arg[1], ROBUST, (int)settings[6], settings + 2, 0, 0.0);
+  for (int a = 0; a < 2; ++a) {
+    c->mem[5 + a] = zalloc(d_ocp_qp_ipm_ws_memsize(&c->dim, &c->arg[a]));
+    d_ocp_qp_ipm_ws_create(&c->dim, &c->arg[a], &c->ws[a], c->mem[5 + a]);
+  }
+  for (int i = 0; i < N_OUT; ++i) c->out[i] = (double *)zalloc(sizeof(double) * OUT_SIZE[i]);
+  for (int i = 0; i < N_OUT; ++i) c->fun_res[i] = c->out[i];
+  for (int i = 0; i < 7; ++i)
+    if (!c->mem[i]) { mpc_free(c); return NULL; }
+
+  /* the structure, set once: which entries are bounded, which constraints are soft, the
+     slacks' weights (exact L1 plus quadratic) and lower bounds (0) */
+  int idxbu[NF], idxbx[NB], idxs[NSMAX];
+  double ones[NSMAX + NF + NB], zeros[NSMAX + NF + NB], zl[NSMAX], Zl[NSMAX];
+  for (int i = 0; i < NSMAX + NF + NB; ++i) { ones[i] = 1.0; zeros[i] = 0.0; }
+  for (int i = 0; i < NSMAX; ++i) { zl[i] = SOFT_L1; Zl[i] = 2.0 * SOFT_L2; }
+  for (int i = 0; i < NF; ++i) idxbu[i] = i;
+  for (int i = 0; i < NB; ++i) idxbx[i] = BOX_IDX[i];
+  for (int k = 0; k <= NS; ++k) {
+    if (k < NS) {
+      d_ocp_qp_set_idxbu(k, idxbu, &c->qp);
+      d_ocp_qp_set_lbu_mask(k, ones, &c->qp);
+      d_ocp_qp_set_ubu_mask(k, ones, &c->qp);
+    }
+    if (k == 0) continue;
+    d_ocp_qp_set_idxbx(k, idxbx, &c->qp);
+    d_ocp_qp_set_lbx_mask(k, ones, &c->qp);
+    d_ocp_qp_set_ubx_mask(k, ones, &c->qp);
+    int nsk = NB + (k == NS ? NT : 0), off = k < NS ? NF : 0;
+    for (int i = 0; i < NB; ++i) idxs[i] = off + i;
+    if (k == NS && NT) idxs[NB] = NB; /* the general row follows the NB state bounds */
+    d_ocp_qp_set_idxs(k, idxs, &c->qp);
+    d_ocp_qp_set_zl(k, zl, &c->qp);
+    d_ocp_qp_set_zu(k, zl, &c->qp);
+    d_ocp_qp_set_Zl(k, Zl, &c->qp);
+    d_ocp_qp_set_Zu(k, Zl, &c->qp);
+    d_ocp_qp_set_lls(k, zeros, &c->qp);
+    d_ocp_qp_set_lus(k, zeros, &c->qp);
+    d_ocp_qp_set_lls_mask(k, ones, &c->qp);
+    d_ocp_qp_set_lus_mask(k, ones, &c->qp);
+    (void)nsk;
+  }
+  if (NT) { /* the terminal row h + C dx <= s: no lower bound */
+    d_ocp_qp_set_lg(NS, zeros, &c->qp);
+    d_ocp_qp_set_lg_mask(NS, zeros, &c->qp);
+    d_ocp_qp_set_ug_mask(NS, ones, &c->qp);
+  }
+  return c;
+}
+
+/* the QP at the iterate c->w (delta form): the numbers only */
+static void set_qp(ctx_t *c, const double *p) {
+  c->fun_arg[0] = c->w;
+  c->fun_arg[1] = p;
+  QP_FUN(c->fun_arg, c->fun_res, c->fun_iw, c->fun_w, 0);
+  double **o = c->out;
+  for (int k = 0; k < NS; ++k) {
+    d_ocp_qp_set_B(k, o[O_B] + k * NXS * NF, &c->qp);
+    d_ocp_qp_set_b(k, o[O_b] + k * NXS, &c->qp);
+    d_ocp_qp_set_R(k, o[O_R] + k * NF * NF, &c->qp);
+    d_ocp_qp_set_r(k, o[O_r] + k * NF, &c->qp);
+    d_ocp_qp_set_lbu(k, o[O_lbu] + k * NF, &c->qp);
+    d_ocp_qp_set_ubu(k, o[O_ubu] + k * NF, &c->qp);
+    if (k > 0) d_ocp_qp_set_A(k, o[O_A] + (k - 1) * NXS * NXS, &c->qp);
+  }
+  for (int k = 1; k <= NS; ++k) {
+    d_ocp_qp_set_Q(k, o[O_Q] + (k - 1) * NXS * NXS, &c->qp);
+    d_ocp_qp_set_q(k, o[O_q] + (k - 1) * NXS, &c->qp);
+    d_ocp_qp_set_lbx(k, o[O_lbx] + (k - 1) * NB, &c->qp);
+    d_ocp_qp_set_ubx(k, o[O_ubx] + (k - 1) * NB, &c->qp);
+  }
+  if (NT) {
+    d_ocp_qp_set_C(NS, o[O_C], &c->qp);
+    d_ocp_qp_set_ug(NS, o[O_ug], &c->qp);
+  }
+}
+
+/* the QP's step: c->dw (states and thrusts; x_0 pinned to the measured state), the new slacks
+   written into c->w; returns the step's largest entry */
+static double direction(ctx_t *c, const double *p) {
+  double v[NXS + NF + NSMAX], vu[NSMAX], step = 0.0;
+  memset(c->dw, 0, sizeof(double) * NWV);
+  for (int i = 0; i < NXS; ++i) c->w[X_W[i]] = p[i];
+  for (int k = 0; k < NS; ++k) {
+    d_ocp_qp_sol_get_u(k, &c->sol, v);
+    for (int i = 0; i < NF; ++i) { c->dw[F_W[k * NF + i]] = v[i]; step = fmax(step, fabs(v[i])); }
+  }
+  for (int k = 1; k <= NS; ++k) {
+    d_ocp_qp_sol_get_x(k, &c->sol, v);
+    for (int i = 0; i < NXS; ++i) { c->dw[X_W[k * NXS + i]] = v[i]; step = fmax(step, fabs(v[i])); }
+    d_ocp_qp_sol_get_sl(k, &c->sol, v);
+    d_ocp_qp_sol_get_su(k, &c->sol, vu);
+    for (int j = 0; j < NB; ++j) c->w[SB_W[(k - 1) * NB + j]] = v[j] + vu[j];
+    if (k == NS && NT) c->w[ST_W] = v[NB] + vu[NB];
+  }
+  return step;
+}
+
+/* the merit's parts at w: cost with the slacks at their optimal values, sum of |gaps|, slacks */
+static void merit(ctx_t *c, const double *w, const double *p) {
+  c->m_arg[0] = w;
+  c->m_arg[1] = p;
+  c->m_res[0] = &c->m_J;
+  c->m_res[1] = &c->m_gap;
+  c->m_res[2] = c->m_s;
+  MERIT_FUN(c->m_arg, c->m_res, c->m_iw, c->m_w, 0);
+}
+
+/* the largest dynamics multiplier of the QP's solution (the merit's penalty must exceed it) */
+static double max_pi(ctx_t *c) {
+  double v[NXS], m = 0.0;
+  for (int k = 0; k < NS; ++k) {
+    d_ocp_qp_sol_get_pi(k, &c->sol, v);
+    for (int i = 0; i < NXS; ++i) m = fmax(m, fabs(v[i]));
+  }
+  return m;
+}
+
+/* c->w + alpha c->dw into c->w_try, its slacks at their optimal values (the merit's) */
+static void trial(ctx_t *c, const double *p, double alpha) {
+  for (int i = 0; i < NWV; ++i) c->w_try[i] = c->w[i] + alpha * c->dw[i];
+  merit(c, c->w_try, p);
+  for (int k = 0; k < NS; ++k)
+    for (int j = 0; j < NB; ++j) c->w_try[SB_W[k * NB + j]] = c->m_s[k * NB + j];
+  if (NT) c->w_try[ST_W] = c->m_s[NS * NB];
+}
+
+/* SQP iterations from w_in at the parameters p: at most max_it, stopping after the first
+   step whose largest entry is at most tol (tol < 0: always max_it).  Returns 0, or the HPIPM
+   status of a QP that neither mode solved (w_out then holds the last accepted iterate).  The
+   first iteration takes the full step (the real-time iteration's tangential predictor); the
+   later ones backtrack (1, 1/2, ... 1/64) until the exact L1 merit J + nu sum|gaps| decreases,
+   nu above the largest dynamics multiplier seen in this call.
+   info: [iterations, interior-point iterations, robust retries, last step, last status,
+   largest interior-point count of one QP, line-search halvings] */
+int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, double *info, int max_it, double tol) {
+  ctx_t *c = (ctx_t *)ctx;
+  int status = 0, it = 0, ipm = 0, robust = 0, ipm_max = 0, halvings = 0;
+  double step = 0.0, nu = 0.0;
+  memcpy(c->w, w_in, sizeof(double) * NWV);
+  while (it < max_it) {
+    set_qp(c, p);
+    int a = 0, st = 0, n = 0;
+    if (c->warm && c->solved) { /* the primal step starts at 0 (the iterate), the duals where the last QP ended */
+      double z[NXS + NF] = {0};
+      for (int k = 0; k <= NS; ++k) {
+        if (k < NS) d_ocp_qp_sol_set_u(k, z, &c->sol);
+        if (k > 0) d_ocp_qp_sol_set_x(k, z, &c->sol);
+      }
+    }
+    struct d_ocp_qp_ipm_arg *arg0 = &c->arg[0];
+    int ws0 = c->warm && !c->solved ? 0 : c->warm;
+    d_ocp_qp_ipm_arg_set_warm_start(&ws0, arg0);
+    d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg[0], &c->ws[0]);
+    d_ocp_qp_ipm_get_status(&c->ws[0], &st);
+    d_ocp_qp_ipm_get_iter(&c->ws[0], &n);
+    ipm += n;
+    ipm_max = n > ipm_max ? n : ipm_max;
+    if (st != 0) { /* not solved to tolerance: once more in HPIPM's robust mode */
+      a = 1;
+      ++robust;
+      d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg[1], &c->ws[1]);
+      d_ocp_qp_ipm_get_status(&c->ws[1], &st);
+      d_ocp_qp_ipm_get_iter(&c->ws[1], &n);
+      ipm += n;
+      ipm_max = n > ipm_max ? n : ipm_max;
+    }
+    (void)a;
+    c->solved = st == 0;
+    if (st != 0) { status = st; break; }
+    double full = direction(c, p), alpha = 1.0;
+    if (!isfinite(full)) { status = 3; break; }
+    if (it > 0) {
+      nu = fmax(nu, 1.1 * max_pi(c));
+      merit(c, c->w, p);
+      double m0 = c->m_J + nu * c->m_gap;
+      for (int h = 0; h < 6; ++h) {
+        trial(c, p, alpha);
+        if (c->m_J + nu * c->m_gap < m0) break;
+        alpha *= 0.5;
+        ++halvings;
+      }
+      memcpy(c->w, c->w_try, sizeof(double) * NWV);
+    } else {
+      for (int i = 0; i < NWV; ++i) c->w[i] += c->dw[i];
+    }
+    ++it;
+    step = alpha * full;
+    if (tol >= 0 && step <= tol) break;
+  }
+  memcpy(w_out, c->w, sizeof(double) * NWV);
+  info[0] = it; info[1] = ipm; info[2] = robust; info[3] = step; info[4] = status; info[5] = ipm_max; info[6] = halvings;
+  return status;
+}
