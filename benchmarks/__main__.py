@@ -312,7 +312,8 @@ def mc_table(runs: int, diff_runs: int) -> dict:
 
 #: issue 14's targets per vessel (medians on a 2-core machine): NMPC median per step in ms and
 #: speed-up against a warm-started IPOPT solve of the same problem
-NMPC_TARGETS = {"fully-actuated": (0.25, 35.0), "differential": (0.5, 20.0)}
+#: issue 21: NMPC per sample (all its SQP iterations), CPU median, and speed-up over warm IPOPT
+NMPC_TARGETS = {"fully-actuated": (0.25, 50.0), "differential": (0.40, 40.0)}
 
 
 def _row(rows: list[dict], scenario: str, solver: str) -> dict:
@@ -320,8 +321,9 @@ def _row(rows: list[dict], scenario: str, solver: str) -> dict:
 
 
 def targets(results: dict) -> list[tuple[str, float | None, str, float]]:
-    """``(label, measured value, op, bound)`` of every target of issue 14, per RTI path, and the
-    earlier graph and worker-scaling targets; ``None`` where the benchmark cannot measure it."""
+    """``(label, measured value, op, bound)`` of every target of issue 21 (and issue 14's before it),
+    per SQP path, and the earlier graph and worker-scaling targets; ``None`` where the benchmark
+    cannot measure it."""
     out = []
     q, mc = results["quality"], results["montecarlo"]
     for path in RTI_PATHS:
@@ -342,10 +344,10 @@ def targets(results: dict) -> list[tuple[str, float | None, str, float]]:
         out.append((f"nominal runs: goal, zero violations (failing runs) [{path}]", failing, "<=", 0))
         out.append(
             (
-                f"both 1000-run studies <= 600 s (projected) [{path}]",
+                f"both 1000-run studies <= 480 s together (projected) [{path}]",
                 mc[f"projected_two_studies_s[{path}]"],
                 "<=",
-                600.0,
+                480.0,
             )
         )
     default = scenarios.get_scenario("differential").mpc.solver
@@ -358,7 +360,7 @@ def targets(results: dict) -> list[tuple[str, float | None, str, float]]:
     for loop in q["loop"]:
         label = f"{loop['scenario']} loop outside the solver <= 0.1 ms per step (CPU time)"
         out.append((label, loop["outside_cpu_ms_per_step"], "<=", 0.1))
-    out.append(("whole make <= 15 min (not measured here: time `make`)", None, "<=", 15.0))
+    out.append(("whole make from a fresh clone <= 20 min (not measured here: time `make`)", None, "<=", 20.0))
     out.append(("pearl-harbor graph <= 0.5 s", results["graph"]["pearl_harbor_s"], "<=", 0.5))
     out.append(("Monte Carlo 2 workers / 1 worker >= 1.8x", mc["speedup_2_vs_1"], ">=", 1.8))
     return out

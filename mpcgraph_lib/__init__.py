@@ -12,7 +12,7 @@ Topic modules (import them directly):
 ``terminal``   LQR terminal cost and region (Chen–Allgöwer)
 ``ocp``        the NMPC problem: settings and transcription
 ``mpc``        the per-rectangle NMPC solver (CasADi)
-``riccati``    the ``rti-riccati`` step in C (linearisation and a Riccati QP solver)
+``hpipm``      the ``sqp-hpipm`` step in C (linearisation, SQP iterations, HPIPM's QP solver)
 ``codegen``    C code compiled once and cached
 ``simulate``   the closed loop, noise, recovery, outcome
 ``study``      the analysis of a Monte Carlo study (notebooks 05, 07)

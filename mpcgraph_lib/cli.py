@@ -562,10 +562,10 @@ _METHOD_HELP = (
     "path through the route's rectangles, tracked by an NMPC with the same settings); written into summary.json"
 )
 _SOLVER_HELP = (
-    "NMPC solver: rti-riccati (default: one Gauss-Newton SQP step per sample compiled to C with its own "
-    "Riccati interior-point QP solver; needs a C compiler), rti (the same step, QP by CasADi's HPIPM "
-    "plugin, about 2 times slower) or ipopt (the full NLP to convergence, about 10-20 times slower); "
-    "written into summary.json"
+    "NMPC solver: sqp-hpipm (default: Gauss-Newton SQP compiled to C, each QP by HPIPM called directly; "
+    "one iteration per sample, up to 4 after a node switch; needs a C compiler), rti (the same iterations, "
+    "QP by CasADi's HPIPM plugin, several times slower) or ipopt (the full NLP to convergence, 20-50 times "
+    "slower); written into summary.json"
 )
 
 

@@ -77,7 +77,9 @@ class MPCResult:
     slack_max : float
         Largest constraint slack in the plan (0 when all softened constraints hold).
     iterations : int
-        Solver iterations.
+        Solver iterations (SQP iterations of the real-time paths, IPOPT's iterations).
+    qp_iterations : int
+        Interior-point iterations of all the sample's QPs (``sqp-hpipm``; 0 otherwise).
     warm : WarmStart or None
         The warm start for the next sample (pass it to the next :meth:`NodeMPC.solve`); ``None``
         from a result not made by :meth:`NodeMPC.solve`.
@@ -99,6 +101,7 @@ class MPCResult:
     robust_qp_calls: int = 0
     rescued: bool = False
     solve_cpu_s: float = 0.0
+    qp_iterations: int = 0
 
 
 @dataclass
@@ -113,6 +116,7 @@ class _Solution:
     iterations: int
     robust_qp_calls: int = 0
     rescued: bool = False
+    qp_iterations: int = 0
 
 
 #: HPIPM settings: its default tolerances (1e-8) are never met on this QP, so it would always
@@ -157,23 +161,31 @@ class NodeMPC:
     terminal : TerminalIngredients or None, optional
         Chen–Allgöwer ingredients (fully actuated vessel); ``None`` uses ``terminal_scale * Q``
         and no terminal set.
+    qp_settings : HpipmSettings or None, optional
+        HPIPM's settings for the ``sqp-hpipm`` path (:class:`~mpcgraph_lib.hpipm.HpipmSettings`;
+        ``None``: its defaults).
     """
 
     def __init__(
-        self, vessel: Vessel, config: MPCConfig | None = None, terminal: TerminalIngredients | None = None
+        self,
+        vessel: Vessel,
+        config: MPCConfig | None = None,
+        terminal: TerminalIngredients | None = None,
+        qp_settings: Any = None,
     ) -> None:
         cfg = config or MPCConfig()
         cfg.validate(vessel)
         self.vessel, self.config, self.terminal = vessel, cfg, terminal
+        self.qp_settings = qp_settings
         #: the transcribed problem
         self.ocp = self._transcribe(vessel, cfg, terminal)
         self._rollout = NumpyFunction(self.ocp.rollout)  # the warm start's roll-out, compiled
         self.P, self.alpha = self.ocp.P, self.ocp.alpha
         self.solver_name = cfg.solver
-        self._paths = {"rti": self._solve_rti, "rti-riccati": self._solve_rti, "ipopt": self._solve_ipopt}
-        self._riccati: Any = None
-        if cfg.solver in ("rti", "rti-riccati"):
-            self._build_rti()
+        self._paths = {"sqp-hpipm": self._solve_sqp_hpipm, "rti": self._solve_rti, "ipopt": self._solve_ipopt}
+        # the entries of w an SQP step's size is measured on (states and thrusts, not slacks)
+        self._xf = np.sort(np.concatenate([self.ocp.x_idx.ravel(), self.ocp.F_idx.ravel()]))
+        getattr(self, f"_build_{cfg.solver.replace('-', '_')}")()
 
     #: suffix of the compiled functions' names (a subclass with another problem sets its own)
     _kind = ""
@@ -183,14 +195,25 @@ class NodeMPC:
         return transcribe(vessel, config, terminal)
 
     # -- solver construction ---------------------------------------------------------------
+    def _build_ipopt(self) -> None:
+        """IPOPT is built on first use (:attr:`_ipopt`)."""
+
+    def _build_sqp_hpipm(self) -> None:
+        """The SQP iterations in C with HPIPM called directly (:class:`~mpcgraph_lib.hpipm.HpipmStep`)."""
+        from .hpipm import HpipmStep
+
+        self._hpipm = HpipmStep(
+            self.ocp, f"sqp_hpipm_{self.vessel.name.replace('-', '_')}{self._kind}", self.qp_settings
+        )
+
     def _build_rti(self) -> None:
-        """Real-time iteration: the compiled Gauss–Newton linearisation and the HPIPM QP solvers."""
+        """Real-time iteration through CasADi: the compiled Gauss–Newton linearisation and the HPIPM plugin."""
         import casadi as ca
 
         w, p, J, g = (self.ocp.nlp[k] for k in ("x", "p", "f", "g"))
         lam = ca.SX.sym("lam", g.numel())
         L = J  # Gauss-Newton: the cost is exactly quadratic in w
-        name = f"rti_{self.config.solver.replace('-', '_')}_{self.vessel.name.replace('-', '_')}{self._kind}"
+        name = f"rti_{self.vessel.name.replace('-', '_')}{self._kind}"
         lin = ca.Function(name, [w, p, lam], [ca.hessian(L, w)[0], ca.gradient(J, w), g, ca.jacobian(g, w)])
         self._lin = compile_cached(lin)
         qp_structure = {"h": lin.sparsity_out(0), "a": lin.sparsity_out(3)}
@@ -205,12 +228,6 @@ class NodeMPC:
             {"error_on_fail": False, "print_time": False, "hpipm": dict(_HPIPM, mode="robust", iter_max=300)},
         )
         self._rti = self._fused_step()
-        if self.config.solver == "rti-riccati":
-            from .riccati import RiccatiStep
-
-            ocp = self.ocp
-            bounds = (ocp.lbw, ocp.ubw, ocp.lbg, ocp.ubg)
-            self._riccati = RiccatiStep(ocp.nlp, ocp.w_lab, ocp.g_lab, bounds, f"{name}_riccati")
 
     def _fused_step(self) -> Any:
         """One SQP iteration (linearisation, QP, update) as a single CasADi call.
@@ -284,27 +301,43 @@ class NodeMPC:
             iterations=int(stats.get("iter_count", 0)),
         )
 
+    def _iterations(self, switched: bool) -> int:
+        """SQP iterations at most in this sample (more after a node switch)."""
+        return self.config.rti_switch_iterations if switched else self.config.rti_iterations
+
+    def _solve_sqp_hpipm(
+        self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None, switched: bool = False
+    ) -> _Solution:
+        """Gauss–Newton SQP in C, HPIPM solving each QP (:class:`~mpcgraph_lib.hpipm.HpipmStep`):
+        up to the sample's budget, stopping at a step of at most ``sqp_tol``; a QP neither HPIPM
+        mode solves sends the sample to the rescue by IPOPT."""
+        w, status = self._hpipm(w0, p, self._iterations(switched), self.config.sqp_tol)
+        info = self._hpipm.info
+        robust = int(info[2])
+        if status != 0 or not np.all(np.isfinite(w)):
+            return self._rescue(w0, p, robust)
+        return _Solution(w, None, None, True, "hpipm ok", int(info[0]), robust, qp_iterations=int(info[1]))
+
     def _solve_rti(
         self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None, switched: bool = False
     ) -> _Solution:
-        """Real-time iteration: ``rti_iterations`` SQP steps (``rti_switch_iterations`` after a
-        node switch), each by the fused step (:meth:`_fused_iteration`, or for ``rti-riccati``
-        :meth:`_riccati_iteration`), retried by robust HPIPM when its QP is not solved to
-        tolerance; if that fails too, the rescue by IPOPT."""
-        n_it = self.config.rti_switch_iterations if switched else self.config.rti_iterations
+        """SQP through CasADi: up to the sample's budget of fused steps (:meth:`_fused_iteration`),
+        stopping at a step of at most ``sqp_tol``, each retried by robust HPIPM when its QP is
+        not solved to tolerance; if that fails too, the rescue by IPOPT."""
         wv, lam = w0, (lam_g if lam_g is not None else np.zeros(self.ocp.n_g))
-        iteration = self._fused_iteration if self._riccati is None else self._riccati_iteration
-        robust = 0
-        for _ in range(n_it):
-            step = iteration(wv, p, lam)
+        robust, done, tol = 0, 0, self.config.sqp_tol
+        for _ in range(self._iterations(switched)):
+            step = self._fused_iteration(wv, p, lam)
             if step is None:
                 robust += 1
                 step = self._robust_iteration(wv, p, lam)
                 if isinstance(step, str):
                     return self._rescue(w0, p, robust)
-            wv, lam = step
-        ok = "hpipm ok" if self._riccati is None else "riccati ok"
-        return _Solution(wv, None, lam, True, ok, n_it, robust_qp_calls=robust)
+            size = float(np.max(np.abs(step[0][self._xf] - wv[self._xf])))
+            (wv, lam), done = step, done + 1
+            if tol is not None and size <= tol:
+                break
+        return _Solution(wv, None, lam, True, "hpipm ok", done, robust_qp_calls=robust)
 
     def _fused_iteration(self, wv: np.ndarray, p: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """One SQP step by the fused CasADi call: the new ``(w, lam)``, or ``None`` when its QP
@@ -313,15 +346,6 @@ class NodeMPC:
         if float(r_p) <= _QP_PRIMAL_TOL and float(r_d) <= _QP_DUAL_TOL:
             return np.array(w_new).ravel(), np.array(lam_new).ravel()
         return None
-
-    def _riccati_iteration(
-        self, wv: np.ndarray, p: np.ndarray, lam: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray] | None:
-        """One SQP step in C (:class:`~mpcgraph_lib.riccati.RiccatiStep`), accepted on its
-        interior-point status: the new ``(w, lam)`` (its multipliers are not returned, ``lam``
-        stays), or ``None``."""
-        w_new, status, _ = self._riccati(wv, p)
-        return (w_new, lam) if status == 0 and np.all(np.isfinite(w_new)) else None
 
     def _robust_iteration(self, wv: np.ndarray, p: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | str:
         """The SQP step's QP again, by robust HPIPM with its status: the new ``(w, lam)``, or the failed status."""
@@ -471,6 +495,7 @@ class NodeMPC:
             warm=nxt,
             robust_qp_calls=sol.robust_qp_calls,
             rescued=sol.rescued,
+            qp_iterations=sol.qp_iterations,
         )
 
     def fallback(self, x: np.ndarray, warm: WarmStart | None) -> tuple[np.ndarray, WarmStart | None]:

@@ -65,6 +65,8 @@ class TrackingMPC(NodeMPC):
         Horizon, weights, solver (MPC-Graph's settings of the scenario).
     terminal : TerminalIngredients or None, optional
         Source of the terminal weight.
+    qp_settings : HpipmSettings or None, optional
+        HPIPM's settings for the ``sqp-hpipm`` path (``None``: its defaults).
     """
 
     _kind = "_tracking"

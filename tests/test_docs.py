@@ -26,7 +26,7 @@ PUBLIC_MODULES = [
     "ocp",
     "mpc",
     "codegen",
-    "riccati",
+    "hpipm",
     "study",
     "simulate",
     "noise",
