@@ -16,6 +16,7 @@ Outcome: ``goal`` when in the goal node within ``goal_side / 2`` of the goal poi
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -103,6 +104,24 @@ class Mission:
     terminal_reason: str
     mpc: NodeMPC
     plant: Any = field(repr=False)
+
+    @functools.cached_property
+    def free_rects(self) -> np.ndarray:
+        """Whether each policy rectangle, closed, lies in the workspace and meets no obstacle.
+
+        Rectangles are unions of free grid cells (:mod:`~mpcgraph_lib.cellgrid`), so this holds
+        for every node; it is checked here once, with the map's own geometry, so that the
+        closed loop may skip the exact obstacle and workspace tests while the vessel is inside
+        its current node (:func:`_outcome`) without trusting the construction.
+
+        Returns
+        -------
+        (n,) bool ndarray
+        """
+        import shapely
+
+        boxes = shapely.box(*np.asarray(self.policy.rects, dtype=float).T)
+        return np.asarray(shapely.covers(self.map.workspace, boxes) & ~shapely.intersects(self.map.obstacles, boxes))
 
     @property
     def goal_tolerance(self) -> float:
@@ -406,42 +425,54 @@ class NodeMPCController(WarmStartedController):
         )
 
 
-@dataclass
 class _RunLog:
-    """What a run records, step by step (turned into a :class:`Run` at the end)."""
+    """What a run records, step by step, in arrays allocated once (turned into a :class:`Run` at the end).
 
-    X: list[np.ndarray]
-    node: list[int] = field(default_factory=list)
-    F_cmd: list[np.ndarray] = field(default_factory=list)
-    F_applied: list[np.ndarray] = field(default_factory=list)
-    solve_ms: list[float] = field(default_factory=list)
-    mpc_ok: list[bool] = field(default_factory=list)
-    slack: list[float] = field(default_factory=list)
-    prediction: list[np.ndarray] = field(default_factory=list)
-    recoveries: int = 0
-    outside_steps: int = 0
+    ``k`` inputs and ``k + 1`` states are logged; the arrays hold ``k_max + 1`` of each.
+    """
 
-    def step(self, res: MPCResult, F: np.ndarray, F_applied: np.ndarray, ok: bool, predictions: bool) -> None:
-        self.F_cmd.append(F.copy())
-        self.F_applied.append(F_applied)
-        self.solve_ms.append(res.solve_s * 1e3)
-        self.mpc_ok.append(ok)
-        self.slack.append(res.slack_max)
-        if predictions:
-            self.prediction.append(res.X[:, :2].copy())
+    def __init__(self, x0: np.ndarray, k_max: int, m: int, horizon: int, predictions: bool) -> None:
+        n = k_max + 1
+        self.X = np.empty((n + 1, 6))
+        self.X[0] = x0
+        self.node = np.empty(n + 1, dtype=np.int64)
+        self.F_cmd, self.F_applied = np.empty((n, m)), np.empty((n, m))
+        self.solve_ms, self.slack = np.empty(n), np.empty(n)
+        self.mpc_ok = np.empty(n, dtype=bool)
+        self.prediction = np.empty((n, horizon + 1, 2)) if predictions else None
+        self.k = 0  # inputs logged
+        self.n_node = 0
+        self.recoveries = 0
+        self.outside_steps = 0
 
-    def run(self, mission: Mission, reason: str, seed: int, noise: ActuatorNoise | None, predictions: bool) -> Run:
-        m_thr, n_in = mission.vessel.n_thrusters, len(self.F_cmd)
+    def log_node(self, node: int) -> None:
+        self.node[self.n_node] = node
+        self.n_node += 1
+
+    def step(self, res: MPCResult, F: np.ndarray, F_applied: np.ndarray, ok: bool, x_next: np.ndarray) -> None:
+        k = self.k
+        self.F_cmd[k] = F
+        self.F_applied[k] = F_applied
+        self.solve_ms[k] = res.solve_s * 1e3
+        self.mpc_ok[k] = ok
+        self.slack[k] = res.slack_max
+        if self.prediction is not None:
+            self.prediction[k] = res.X[:, :2]
+        self.X[k + 1] = x_next
+        self.k = k + 1
+
+    def run(self, mission: Mission, reason: str, seed: int, noise: ActuatorNoise | None) -> Run:
+        n_in = self.k
         return Run(
             t=np.arange(n_in + 1) * mission.scenario.mpc.dt,
-            X=np.array(self.X),
-            node=np.array(self.node, dtype=np.int64),
-            F_cmd=np.array(self.F_cmd).reshape(n_in, m_thr),
-            F_applied=np.array(self.F_applied).reshape(n_in, m_thr),
-            solve_ms=np.array(self.solve_ms),
-            mpc_ok=np.array(self.mpc_ok, dtype=bool),
-            slack=np.array(self.slack),
-            prediction=np.array(self.prediction) if predictions and self.prediction else None,
+            X=self.X[: n_in + 1].copy(),
+            node=self.node[: self.n_node].copy(),
+            F_cmd=self.F_cmd[:n_in].copy(),
+            F_applied=self.F_applied[:n_in].copy(),
+            solve_ms=self.solve_ms[:n_in].copy(),
+            mpc_ok=self.mpc_ok[:n_in].copy(),
+            slack=self.slack[:n_in].copy(),
+            prediction=self.prediction[:n_in].copy() if self.prediction is not None and n_in else None,
             success=reason == "goal",
             reason=reason,
             recoveries=self.recoveries,
@@ -463,13 +494,19 @@ def _initial(mission: Mission, x0: np.ndarray | None) -> tuple[np.ndarray, int]:
     return x, node
 
 
-def _outcome(mission: Mission, x: np.ndarray) -> str | None:
-    """The reason a run ends at state ``x`` before any control (non-finite, collision, outside), or None."""
-    if not np.all(np.isfinite(x)):
+def _outcome(mission: Mission, x: np.ndarray, node: int) -> str | None:
+    """The reason a run ends at state ``x`` before any control (non-finite, collision, outside), or None.
+
+    Inside its current node (a rectangle checked free, :attr:`Mission.free_rects`) the position is
+    in the workspace and in no obstacle; elsewhere the map's exact tests decide."""
+    if not all(math.isfinite(v) for v in x.tolist()):
         return "solver"
-    if mission.map.in_obstacle(float(x[0]), float(x[1])):
+    px, py = float(x[0]), float(x[1])
+    if mission.free_rects[node] and _inside(mission.policy.rects[node], px, py):
+        return None
+    if mission.map.in_obstacle(px, py):
         return "collision"
-    if not mission.map.in_workspace(float(x[0]), float(x[1])):
+    if not mission.map.in_workspace(px, py):
         return "left_workspace"
     return None
 
@@ -543,17 +580,17 @@ def run_mission(
     x, node = _initial(mission, x0)
     ctl = controller if controller is not None else NodeMPCController(mission)
     disturb = noise.process(rng) if noise is not None else None
-    log = _RunLog([x.copy()])
+    log = _RunLog(x, k_max, mission.vessel.n_thrusters, sc.mpc.horizon, record_predictions)
     reason, fails_in_row = "timeout", 0
     for k in range(k_max + 1):
-        # invariant: len(log.X) == k + 1 == len(log.F_cmd) + 1; every iteration logs one node
-        ended = _outcome(mission, x)
+        # invariant: log.k == k inputs and k + 1 states logged; every iteration logs one node
+        ended = _outcome(mission, x, node)
         if ended is not None:
-            log.node.append(node)
+            log.log_node(node)
             reason = ended
             break
         node, recovered, outside = _switch(mission.policy, node, float(x[0]), float(x[1]))
-        log.node.append(node)
+        log.log_node(node)
         log.recoveries += recovered
         log.outside_steps += outside
         if _arrived(mission, x, node, until_node):
@@ -562,17 +599,16 @@ def run_mission(
         if k == k_max:
             break
         res = ctl.control(x, node)
-        ok = bool(res.success and np.all(np.isfinite(res.F)))
+        ok = bool(res.success and math.isfinite(float(np.sum(res.F))))
         fails_in_row = 0 if ok else fails_in_row + 1
         if fails_in_row > sc.mpc.horizon:
             reason = "solver"
             break
         F = res.F if ok else ctl.fallback(x)
         F_applied = disturb(F) if disturb is not None else F
-        log.step(res, F, F_applied, ok, record_predictions)
         x = mission.plant_step(x, F_applied)
-        log.X.append(x.copy())
-    return log.run(mission, reason, seed, noise, record_predictions)
+        log.step(res, F, F_applied, ok, x)
+    return log.run(mission, reason, seed, noise)
 
 
 def failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> MPCResult:
