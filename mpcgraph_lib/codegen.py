@@ -173,9 +173,11 @@ class NumpyFunction:
             outs = [o.full() for o in self.f.call(list(args))]
         else:
             for buf, a in zip(self._in, args):
-                buf[:] = np.ravel(a, order="F")
+                buf[:] = a if getattr(a, "ndim", 2) == 1 else np.ravel(a, order="F")
             if self._c(*self._call_args) != 0:
                 raise RuntimeError(f"compiled function {self.f.name()} failed")
+            if len(self._out) == 1:
+                return self._out[0].reshape(self._shape_out[0], order="F").copy()
             outs = [b.reshape(s, order="F").copy() for b, s in zip(self._out, self._shape_out)]
         return outs[0] if len(outs) == 1 else tuple(outs)
 

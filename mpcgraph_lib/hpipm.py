@@ -239,7 +239,9 @@ class HpipmStep:
         self._lib = ctypes.CDLL(str(so))
         self._lib.mpc_create.restype = ctypes.c_void_p
         self._lib.mpc_create.argtypes = [ctypes.c_void_p]
-        self._lib.mpc_step.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int, ctypes.c_double]
+        self._lib.mpc_step.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int, ctypes.c_double] + [ctypes.c_void_p] * 2
+        self._lib.mpc_state_size.argtypes = [ctypes.c_void_p]
+        self._lib.mpc_state_size.restype = ctypes.c_int
         self._lib.mpc_step.restype = ctypes.c_int
         self._lib.mpc_free.argtypes = [ctypes.c_void_p]
         vec = self.settings.vector()
@@ -248,13 +250,17 @@ class HpipmStep:
             raise MemoryError("mpc_create failed")
         self._out = np.zeros(ocp.n_w)
         self.info = np.zeros(7)
+        #: size of the QP state that carries the dual warm start from one sample to the next
+        self.state_size = int(self._lib.mpc_state_size(self._ctx))
 
     def __del__(self) -> None:
         if getattr(self, "_ctx", None):
             self._lib.mpc_free(self._ctx)
             self._ctx = None
 
-    def __call__(self, w: np.ndarray, p: np.ndarray, max_iterations: int, tol: float | None) -> tuple[np.ndarray, int]:
+    def __call__(
+        self, w: np.ndarray, p: np.ndarray, max_iterations: int, tol: float | None, state: np.ndarray | None = None
+    ) -> tuple[np.ndarray, int, np.ndarray]:
         """SQP iterations from the iterate ``w`` at the parameters ``p``.
 
         Parameters
@@ -269,6 +275,10 @@ class HpipmStep:
         tol : float or None
             Stop after a step whose largest entry is at most this (m, rad, m/s, rad/s, N);
             ``None``: always ``max_iterations``.
+        state : (state_size,) array or None, optional
+            The QP state returned by the previous sample of the same run (the dual warm start:
+            multipliers and slacks of its last QP); ``None``: a cold start.  The result depends on
+            the arguments alone, never on earlier calls.
 
         Returns
         -------
@@ -280,9 +290,17 @@ class HpipmStep:
             iterations before it.  :attr:`info` holds ``[iterations, interior-point iterations,
             robust retries, last step, last status, largest interior-point count of one QP,
             line-search halvings]``.
+        state : (state_size,) ndarray
+            The QP state for the next sample's warm start.
         """
         w = np.ascontiguousarray(w, dtype=float)
         p = np.ascontiguousarray(p, dtype=float)
+        state_out = np.empty(self.state_size)
+        state_in = None
+        if state is not None and self.settings.warm_start:
+            state_in = np.ascontiguousarray(state, dtype=float)
+            if state_in.shape != (self.state_size,):
+                raise ValueError(f"QP state of size {state_in.size}, expected {self.state_size}")
         status = self._lib.mpc_step(
             self._ctx,
             w.ctypes.data,
@@ -291,5 +309,7 @@ class HpipmStep:
             self.info.ctypes.data,
             int(max_iterations),
             -1.0 if tol is None else float(tol),
+            None if state_in is None else state_in.ctypes.data,
+            state_out.ctypes.data,
         )
-        return self._out.copy(), int(status)
+        return self._out.copy(), int(status), state_out

@@ -15,6 +15,7 @@
 #include "hpipm_d_ocp_qp_dim.h"
 #include "hpipm_d_ocp_qp_ipm.h"
 #include "hpipm_d_ocp_qp_sol.h"
+#include "blasfeo_d_aux.h"
 
 #define NXS 6
 #define NSMAX (NB + NT)
@@ -45,7 +46,32 @@ typedef struct {
   double m_w[MERIT_SZ_W + 1];
   double m_J, m_gap, m_s[NS * NB + NT];
   int warm, solved; /* dual warm start configured; the solution holds a QP's multipliers */
+  int n_ux[NS + 1], n_pi[NS + 1], n_c[NS + 1], n_state; /* sizes of the solution's vectors per stage */
 } ctx_t;
+
+/* the solution's numbers (primal, dynamics multipliers, inequality multipliers and slacks of every
+   stage): what the dual warm start of the next QP starts from, kept by the caller between samples */
+int mpc_state_size(void *ctx) { return ((ctx_t *)ctx)->n_state; }
+
+static void save_state(ctx_t *c, double *buf) {
+  int off = 0;
+  for (int k = 0; k <= NS; ++k) {
+    blasfeo_unpack_dvec(c->n_ux[k], c->sol.ux + k, 0, buf + off, 1); off += c->n_ux[k];
+    if (k < NS) { blasfeo_unpack_dvec(c->n_pi[k], c->sol.pi + k, 0, buf + off, 1); off += c->n_pi[k]; }
+    blasfeo_unpack_dvec(c->n_c[k], c->sol.lam + k, 0, buf + off, 1); off += c->n_c[k];
+    blasfeo_unpack_dvec(c->n_c[k], c->sol.t + k, 0, buf + off, 1); off += c->n_c[k];
+  }
+}
+
+static void load_state(ctx_t *c, const double *buf) {
+  int off = 0;
+  for (int k = 0; k <= NS; ++k) {
+    blasfeo_pack_dvec(c->n_ux[k], (double *)buf + off, 1, c->sol.ux + k, 0); off += c->n_ux[k];
+    if (k < NS) { blasfeo_pack_dvec(c->n_pi[k], (double *)buf + off, 1, c->sol.pi + k, 0); off += c->n_pi[k]; }
+    blasfeo_pack_dvec(c->n_c[k], (double *)buf + off, 1, c->sol.lam + k, 0); off += c->n_c[k];
+    blasfeo_pack_dvec(c->n_c[k], (double *)buf + off, 1, c->sol.t + k, 0); off += c->n_c[k];
+  }
+}
 
 void mpc_free(void *p) {
   ctx_t *c = (ctx_t *)p;
@@ -82,6 +108,13 @@ void *mpc_create(const double *settings) {
     nbx[k] = k == 0 ? 0 : NB;
     ng[k] = k == NS ? NT : 0;
     ns[k] = k == 0 ? 0 : NB + (k == NS ? NT : 0);
+  }
+  c->n_state = 0;
+  for (int k = 0; k <= NS; ++k) {
+    c->n_ux[k] = nu[k] + nx[k] + 2 * ns[k];
+    c->n_pi[k] = k < NS ? nx[k + 1] : 0;
+    c->n_c[k] = 2 * (nbu[k] + nbx[k] + ng[k] + ns[k]);
+    c->n_state += c->n_ux[k] + c->n_pi[k] + 2 * c->n_c[k];
   }
   c->mem[0] = zalloc(d_ocp_qp_dim_memsize(NS));
   d_ocp_qp_dim_create(NS, &c->dim, c->mem[0]);
@@ -230,12 +263,19 @@ static void trial(ctx_t *c, const double *p, double alpha) {
    later ones backtrack (1, 1/2, ... 1/64) until the exact L1 merit J + nu sum|gaps| decreases,
    nu above the largest dynamics multiplier seen in this call.
    info: [iterations, interior-point iterations, robust retries, last step, last status,
-   largest interior-point count of one QP, line-search halvings] */
-int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, double *info, int max_it, double tol) {
+   largest interior-point count of one QP, line-search halvings].  state_in: the state_out of
+   the previous sample (NULL: cold start); state_out receives this call's final QP solution. */
+int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, double *info, int max_it, double tol,
+             const double *state_in, double *state_out) {
   ctx_t *c = (ctx_t *)ctx;
   int status = 0, it = 0, ipm = 0, robust = 0, ipm_max = 0, halvings = 0;
   double step = 0.0, nu = 0.0;
   memcpy(c->w, w_in, sizeof(double) * NWV);
+  /* the dual warm start comes only from the caller's state (state_in NULL: a cold start), so
+     that a sample's result depends on its arguments alone, not on earlier calls */
+  c->solved = state_in != NULL;
+  if (state_in) load_state(c, state_in);
+  else d_ocp_qp_sol_set_zero(&c->sol);
   while (it < max_it) {
     set_qp(c, p);
     int a = 0, st = 0, n = 0;
@@ -287,6 +327,7 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
     if (tol >= 0 && step <= tol) break;
   }
   memcpy(w_out, c->w, sizeof(double) * NWV);
+  if (state_out) save_state(c, state_out);
   info[0] = it; info[1] = ipm; info[2] = robust; info[3] = step; info[4] = status; info[5] = ipm_max; info[6] = halvings;
   return status;
 }

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -45,12 +46,16 @@ class WarmStart:
     p : ndarray or None
         Parameters of the last solve, accepted or not (the real-time iteration runs more SQP
         iterations when the node, i.e. ``p[6:]``, changed).
+    qp : ndarray or None
+        ``sqp-hpipm``: the last QP's solution (multipliers and slacks), from which the next
+        sample's QP starts (HPIPM's dual warm start); ``None``: a cold start.
     """
 
     w: np.ndarray | None = None
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
     p: np.ndarray | None = None
+    qp: np.ndarray | None = None
 
 
 @dataclass
@@ -117,6 +122,7 @@ class _Solution:
     robust_qp_calls: int = 0
     rescued: bool = False
     qp_iterations: int = 0
+    qp: np.ndarray | None = None
 
 
 #: HPIPM settings: its default tolerances (1e-8) are never met on this QP, so it would always
@@ -185,6 +191,10 @@ class NodeMPC:
         self._paths = {"sqp-hpipm": self._solve_sqp_hpipm, "rti": self._solve_rti, "ipopt": self._solve_ipopt}
         # the entries of w an SQP step's size is measured on (states and thrusts, not slacks)
         self._xf = np.sort(np.concatenate([self.ocp.x_idx.ravel(), self.ocp.F_idx.ravel()]))
+        # flat index maps of the warm-start shift: x_0, the states x_1..x_N and the thrusts in stage order
+        self._x0 = self.ocp.x_idx[0]
+        self._x_rest = self.ocp.x_idx[1:].ravel()
+        self._F_flat = self.ocp.F_idx.ravel()
         getattr(self, f"_build_{cfg.solver.replace('-', '_')}")()
 
     #: suffix of the compiled functions' names (a subclass with another problem sets its own)
@@ -283,7 +293,13 @@ class NodeMPC:
 
     # -- solver paths ------------------------------------------------------------------------
     def _solve_ipopt(
-        self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None, switched: bool = False
+        self,
+        w0: np.ndarray,
+        p: np.ndarray,
+        lam_x: np.ndarray | None,
+        lam_g: np.ndarray | None,
+        switched: bool = False,
+        qp: np.ndarray | None = None,
     ) -> _Solution:
         """The full NLP solved to convergence by IPOPT, warm-started (primal and, if given, dual)."""
         ocp = self.ocp
@@ -306,20 +322,35 @@ class NodeMPC:
         return self.config.rti_switch_iterations if switched else self.config.rti_iterations
 
     def _solve_sqp_hpipm(
-        self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None, switched: bool = False
+        self,
+        w0: np.ndarray,
+        p: np.ndarray,
+        lam_x: np.ndarray | None,
+        lam_g: np.ndarray | None,
+        switched: bool = False,
+        qp: np.ndarray | None = None,
     ) -> _Solution:
         """Gauss–Newton SQP in C, HPIPM solving each QP (:class:`~mpcgraph_lib.hpipm.HpipmStep`):
-        up to the sample's budget, stopping at a step of at most ``sqp_tol``; a QP neither HPIPM
-        mode solves sends the sample to the rescue by IPOPT."""
-        w, status = self._hpipm(w0, p, self._iterations(switched), self.config.sqp_tol)
+        up to the sample's budget, stopping at a step of at most ``sqp_tol``, the first QP warm-
+        started from the run's last QP state ``qp``; a QP neither HPIPM mode solves sends the
+        sample to the rescue by IPOPT."""
+        w, status, state = self._hpipm(w0, p, self._iterations(switched), self.config.sqp_tol, qp)
         info = self._hpipm.info
         robust = int(info[2])
         if status != 0 or not np.all(np.isfinite(w)):
             return self._rescue(w0, p, robust)
-        return _Solution(w, None, None, True, "hpipm ok", int(info[0]), robust, qp_iterations=int(info[1]))
+        return _Solution(
+            w, None, None, True, "hpipm ok", int(info[0]), robust_qp_calls=robust, qp_iterations=int(info[1]), qp=state
+        )
 
     def _solve_rti(
-        self, w0: np.ndarray, p: np.ndarray, lam_x: np.ndarray | None, lam_g: np.ndarray | None, switched: bool = False
+        self,
+        w0: np.ndarray,
+        p: np.ndarray,
+        lam_x: np.ndarray | None,
+        lam_g: np.ndarray | None,
+        switched: bool = False,
+        qp: np.ndarray | None = None,
     ) -> _Solution:
         """SQP through CasADi: up to the sample's budget of fused steps (:meth:`_fused_iteration`),
         stopping at a step of at most ``sqp_tol``, each retried by robust HPIPM when its QP is
@@ -384,14 +415,13 @@ class NodeMPC:
         so that the guess stays dynamically consistent: without this, IPOPT and the QP of the
         real-time iteration often fail after a noise kick.
         """
-        ocp = self.ocp
-        out = w[ocp.w_shift]
-        predicted = out[ocp.x_idx[0]]
-        out[ocp.x_idx[0]] = x0
+        out = w[self.ocp.w_shift]
+        predicted = out[self._x0]
+        out[self._x0] = x0
         if np.max(np.abs(predicted - x0)) > 1e-2:  # m, rad, m/s, rad/s: well above model mismatch
-            X = self._rollout(x0, out[ocp.F_idx].T).T
+            X = self._rollout(x0, out[self._F_flat])  # (6, N): x_1 .. x_N as columns
             if np.all(np.isfinite(X)):
-                out[ocp.x_idx[1:]] = X
+                out[self._x_rest] = X.ravel(order="F")
         return out
 
     def _guess(self, x: np.ndarray, warm: WarmStart | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -426,10 +456,11 @@ class NodeMPC:
         (14,) ndarray
         """
         x = np.asarray(x, dtype=float)
-        psi_t = float(heading + 2 * np.pi * np.round((x[2] - heading) / (2 * np.pi)))  # nearest copy
-        return np.concatenate(
-            [x, np.asarray(rect, dtype=float), np.asarray(ref, dtype=float), [psi_t], [1.0 if goal_node else 0.0]]
-        )
+        heading = float(heading)
+        psi_t = heading + 2 * math.pi * round((float(x[2]) - heading) / (2 * math.pi))  # nearest copy
+        p = np.empty(14)
+        p[0:6], p[6:10], p[10:12], p[12], p[13] = x, rect, ref, psi_t, 1.0 if goal_node else 0.0
+        return p
 
     def solve(
         self,
@@ -464,9 +495,10 @@ class NodeMPC:
     def _solve_parameters(self, x: np.ndarray, p: np.ndarray, warm: WarmStart | None, switched: bool) -> MPCResult:
         """The common part of a solve: warm start, the configured solver path, timing, result."""
         w0, lam_x, lam_g = self._guess(x, warm)
+        qp = warm.qp if warm is not None else None
         t0, c0 = time.perf_counter(), time.thread_time()
         try:
-            sol = self._paths[self.config.solver](w0, p, lam_x, lam_g, switched)
+            sol = self._paths[self.config.solver](w0, p, lam_x, lam_g, switched, qp)
         except RuntimeError as exc:  # e.g. NaN in the problem data
             sol = _Solution(w0, None, None, False, f"exception: {exc}".splitlines()[0], 0)
         res = self._result(sol, w0, p, warm, time.perf_counter() - t0)
@@ -479,7 +511,7 @@ class NodeMPC:
         finite = bool(np.all(np.isfinite(sol.w)))
         success, status = sol.success and finite, sol.status if finite else f"{sol.status} (non-finite solution)"
         if success:
-            nxt = WarmStart(sol.w, sol.lam_x, sol.lam_g, p)
+            nxt = WarmStart(sol.w, sol.lam_x, sol.lam_g, p, sol.qp)
         else:  # keep the last good plan for the fallback
             nxt = dataclasses.replace(warm or WarmStart(), p=p)
         X, U, S = self._unpack(sol.w if finite else w0)

@@ -148,9 +148,15 @@ class ActuatorNoise:
         (m,) ndarray
             Applied forces in N, within ``[-saturation, saturation]``.
         """
+        F_cmd = np.asarray(F_cmd, dtype=float)
         if z is None:
-            z = rng.standard_normal(np.shape(F_cmd))
-        return np.clip(F_cmd + self.sigma(F_cmd) * z, -self.saturation, self.saturation)
+            z = rng.standard_normal(F_cmd.shape)
+        snr = self.snr_linear
+        if self.power == "per-thruster":
+            sigma: Any = np.sqrt(F_cmd**2 / snr)
+        else:  # one pooled power: the same arithmetic as sigma(), without its array of copies
+            sigma = math.sqrt(float(np.mean(F_cmd**2)) / snr)
+        return np.minimum(np.maximum(F_cmd + sigma * z, -self.saturation), self.saturation)
 
     def process(self, rng: np.random.Generator) -> Callable[[np.ndarray], np.ndarray]:
         """The noise of one run: a function from the command to the applied forces, step by step.
@@ -168,12 +174,13 @@ class ActuatorNoise:
         callable
             ``F_applied = f(F_cmd)``, forces in N.
         """
-        state: dict[str, Any] = {"k": 0, "z": None}
+        k, z = 0, None
 
         def step(F_cmd: np.ndarray) -> np.ndarray:
-            if state["k"] % self.hold == 0:
-                state["z"] = rng.standard_normal(np.shape(F_cmd))
-            state["k"] += 1
-            return self.apply(F_cmd, rng, state["z"])
+            nonlocal k, z
+            if k % self.hold == 0:
+                z = rng.standard_normal(np.shape(F_cmd))
+            k += 1
+            return self.apply(F_cmd, rng, z)
 
         return step

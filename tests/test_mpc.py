@@ -139,3 +139,25 @@ def test_sqp_hpipm_without_a_c_compiler_is_one_line_naming_it(tmp_path, monkeypa
         assert len(err) == 1 and "--solver 'sqp-hpipm' needs a C compiler" in err[0], err
         assert "gcc" in err[0] and "use --solver rti" in err[0], err
         assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["fully-actuated", "differential"])
+def test_a_solve_depends_on_its_arguments_not_on_earlier_solves(name):
+    """One NodeMPC serves every run of a study, so nothing may carry over between its calls but
+    the caller's WarmStart (HPIPM's dual warm start included): the same state and warm start
+    give the same plan, bit for bit, whatever was solved in between."""
+    mission = simulate.prepare(scenarios.get_scenario(name))
+    mpc, pol = mission.mpc, mission.policy
+    node = pol.route[0]
+    args = (pol.rects[node], pol.ref[node], float(pol.heading[node]))
+    x = np.array([*mission.scenario.start, 0.0, 0.0, 0.0])
+    first = mpc.solve(x, *args)
+    x1 = mpc.predict(x, first.F)
+    second = mpc.solve(x1, *args, warm=first.warm)
+    assert second.warm.qp is not None  # the warm start carries the QP's state
+    for dx in (0.3, -0.2):  # other solves, cold and warm, in between
+        other = mpc.solve(x + dx, *args)
+        mpc.solve(mpc.predict(x + dx, other.F), *args, warm=other.warm)
+    again = mpc.solve(x1, *args, warm=first.warm)
+    assert np.array_equal(again.U, second.U) and np.array_equal(again.X, second.X)
+    assert np.array_equal(mpc.solve(x, *args).U, first.U)
