@@ -109,6 +109,19 @@ class MPCResult:
     qp_iterations: int = 0
 
 
+@dataclass(frozen=True)
+class _Start:
+    """What a solver path starts from: the shifted warm start (or the coasting guess) ``w0``, the
+    parameters ``p``, the shifted multipliers, whether the node changed, and the run's QP state."""
+
+    w0: np.ndarray
+    p: np.ndarray
+    lam_x: np.ndarray | None
+    lam_g: np.ndarray | None
+    switched: bool
+    qp: np.ndarray | None
+
+
 @dataclass
 class _Solution:
     """What a solver path returns: the new decision vector, multipliers and status."""
@@ -152,9 +165,9 @@ class NodeMPC:
             res = mpc.solve(x, rect, ref, heading, warm=warm)
             warm = res.warm
 
-    Solver paths (:data:`SOLVERS`): a path is a method ``_solve_<name>(w0, p, lam_x, lam_g,
-    switched) -> _Solution`` taking the shifted warm start (or the coasting initial guess) and
-    the parameters, listed in :attr:`_paths`; whatever it needs is built in
+    Solver paths (:data:`SOLVERS`): a path is a method ``_solve_<name>(start) -> _Solution``
+    taking a ``_Start`` (the shifted warm start or the coasting initial guess, the parameters,
+    the multipliers, the switch flag, the QP state), listed in :attr:`_paths`; whatever it needs is built in
     ``_build_<name>``.  :meth:`solve` does the common part around it: the parameters, the warm
     start, timing, and the result.
 
@@ -292,20 +305,12 @@ class NodeMPC:
         return ca.Function("J", [self.ocp.nlp["x"], self.ocp.nlp["p"]], [self.ocp.nlp["f"]])
 
     # -- solver paths ------------------------------------------------------------------------
-    def _solve_ipopt(
-        self,
-        w0: np.ndarray,
-        p: np.ndarray,
-        lam_x: np.ndarray | None,
-        lam_g: np.ndarray | None,
-        switched: bool = False,
-        qp: np.ndarray | None = None,
-    ) -> _Solution:
+    def _solve_ipopt(self, start: _Start) -> _Solution:
         """The full NLP solved to convergence by IPOPT, warm-started (primal and, if given, dual)."""
         ocp = self.ocp
-        args = dict(x0=w0, p=p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
-        if lam_x is not None and lam_g is not None:
-            args.update(lam_x0=lam_x, lam_g0=lam_g)
+        args = dict(x0=start.w0, p=start.p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
+        if start.lam_x is not None and start.lam_g is not None:
+            args.update(lam_x0=start.lam_x, lam_g0=start.lam_g)
         sol = self._ipopt(**args)
         stats = self._ipopt.stats()
         return _Solution(
@@ -321,49 +326,35 @@ class NodeMPC:
         """SQP iterations at most in this sample (more after a node switch)."""
         return self.config.rti_switch_iterations if switched else self.config.rti_iterations
 
-    def _solve_sqp_hpipm(
-        self,
-        w0: np.ndarray,
-        p: np.ndarray,
-        lam_x: np.ndarray | None,
-        lam_g: np.ndarray | None,
-        switched: bool = False,
-        qp: np.ndarray | None = None,
-    ) -> _Solution:
+    def _solve_sqp_hpipm(self, start: _Start) -> _Solution:
         """Gauss–Newton SQP in C, HPIPM solving each QP (:class:`~mpcgraph_lib.hpipm.HpipmStep`):
         up to the sample's budget, stopping at a step of at most ``sqp_tol``, the first QP warm-
         started from the run's last QP state ``qp``; a QP neither HPIPM mode solves sends the
         sample to the rescue by IPOPT."""
-        w, status, state = self._hpipm(w0, p, self._iterations(switched), self.config.sqp_tol, qp)
+        it = self._iterations(start.switched)
+        w, status, state = self._hpipm(start.w0, start.p, it, self.config.sqp_tol, start.qp)
         info = self._hpipm.info
         robust = int(info[2])
         if status != 0 or not np.all(np.isfinite(w)):
-            return self._rescue(w0, p, robust)
+            return self._rescue(start, robust)
         return _Solution(
             w, None, None, True, "hpipm ok", int(info[0]), robust_qp_calls=robust, qp_iterations=int(info[1]), qp=state
         )
 
-    def _solve_rti(
-        self,
-        w0: np.ndarray,
-        p: np.ndarray,
-        lam_x: np.ndarray | None,
-        lam_g: np.ndarray | None,
-        switched: bool = False,
-        qp: np.ndarray | None = None,
-    ) -> _Solution:
+    def _solve_rti(self, start: _Start) -> _Solution:
         """SQP through CasADi: up to the sample's budget of fused steps (:meth:`_fused_iteration`),
         stopping at a step of at most ``sqp_tol``, each retried by robust HPIPM when its QP is
         not solved to tolerance; if that fails too, the rescue by IPOPT."""
-        wv, lam = w0, (lam_g if lam_g is not None else np.zeros(self.ocp.n_g))
+        p = start.p
+        wv, lam = start.w0, (start.lam_g if start.lam_g is not None else np.zeros(self.ocp.n_g))
         robust, done, tol = 0, 0, self.config.sqp_tol
-        for _ in range(self._iterations(switched)):
+        for _ in range(self._iterations(start.switched)):
             step = self._fused_iteration(wv, p, lam)
             if step is None:
                 robust += 1
                 step = self._robust_iteration(wv, p, lam)
                 if isinstance(step, str):
-                    return self._rescue(w0, p, robust)
+                    return self._rescue(start, robust)
             size = float(np.max(np.abs(step[0][self._xf] - wv[self._xf])))
             (wv, lam), done = step, done + 1
             if tol is not None and size <= tol:
@@ -389,9 +380,9 @@ class NodeMPC:
             return f"hpipm status {st.get('return_status', '')}"
         return wv + np.array(sol["x"]).ravel(), np.array(sol["lam_a"]).ravel()
 
-    def _rescue(self, w0: np.ndarray, p: np.ndarray, robust: int) -> _Solution:
+    def _rescue(self, start: _Start, robust: int) -> _Solution:
         """A failed real-time iteration: the full NLP by IPOPT, warm-started from the shifted plan."""
-        sol = self._solve_ipopt(w0, p, None, None)
+        sol = self._solve_ipopt(dataclasses.replace(start, lam_x=None, lam_g=None))
         return dataclasses.replace(sol, lam_x=None, robust_qp_calls=robust, rescued=True)
 
     # -- warm start ------------------------------------------------------------------------
@@ -495,10 +486,10 @@ class NodeMPC:
     def _solve_parameters(self, x: np.ndarray, p: np.ndarray, warm: WarmStart | None, switched: bool) -> MPCResult:
         """The common part of a solve: warm start, the configured solver path, timing, result."""
         w0, lam_x, lam_g = self._guess(x, warm)
-        qp = warm.qp if warm is not None else None
+        start = _Start(w0, p, lam_x, lam_g, switched, warm.qp if warm is not None else None)
         t0, c0 = time.perf_counter(), time.thread_time()
         try:
-            sol = self._paths[self.config.solver](w0, p, lam_x, lam_g, switched, qp)
+            sol = self._paths[self.config.solver](start)
         except RuntimeError as exc:  # e.g. NaN in the problem data
             sol = _Solution(w0, None, None, False, f"exception: {exc}".splitlines()[0], 0)
         res = self._result(sol, w0, p, warm, time.perf_counter() - t0)
