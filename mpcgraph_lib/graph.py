@@ -435,17 +435,44 @@ class Stopped:
 GenerationStep = GridReady | Sample | SeedSquare | Expansion | Stopped | RepairNode | RepairStats
 
 
-def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
-    """The grid of a map for the settings, with the checks that sampling can ever stop."""
-    xmin, ymin, xmax, ymax = m.bounds
-    W, H = xmax - xmin, ymax - ymin
-    delta = cfg.delta if cfg.delta is not None else 0.01 * max(W, H)
-    nx, ny = max(1, round(W / delta)), max(1, round(H / delta))
+def check_grid_size(width: float, height: float, delta: float) -> tuple[int, int]:
+    """The sampling grid's size for a workspace and expansion step, refused beyond the memory limit.
+
+    Shared by graph building and ``mpcgraph map import`` (which refuses a ``delta`` that the
+    graph would refuse, before it writes the map).
+
+    Parameters
+    ----------
+    width, height : float
+        Workspace bounding box sides in m.
+    delta : float
+        Expansion step (grid cell side) in m.
+
+    Returns
+    -------
+    nx, ny : int
+        Cells along x and y.
+
+    Raises
+    ------
+    ConfigError
+        The grid would take more than :data:`MAX_GRID_BYTES` (at :data:`BYTES_PER_CELL`).
+    """
+    nx, ny = max(1, round(width / delta)), max(1, round(height / delta))
     if nx * ny * BYTES_PER_CELL > MAX_GRID_BYTES:
         raise ConfigError(
             f"delta = {delta!r} m gives {nx} x {ny} cells, about {nx * ny * BYTES_PER_CELL / 2**20:.0f} MiB, "
             f"more than the limit of {MAX_GRID_BYTES / 2**20:.0f} MiB; choose a coarser expansion step"
         )
+    return nx, ny
+
+
+def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
+    """The grid of a map for the settings, with the checks that sampling can ever stop."""
+    xmin, ymin, xmax, ymax = m.bounds
+    W, H = xmax - xmin, ymax - ymin
+    delta = cfg.delta if cfg.delta is not None else 0.01 * max(W, H)
+    nx, ny = check_grid_size(W, H, delta)
     dx, dy = W / nx, H / ny
     max_side = cfg.max_side if cfg.max_side is not None else cfg.max_side_frac * max(W, H)
     cg = CellGrid(rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))

@@ -21,6 +21,7 @@ __all__ = [
     "GraphConfig",
     "GraphOverrides",
     "config_for_map",
+    "check_graph_defaults",
     "derived_settings",
     "DerivedSettings",
     "required_failures",
@@ -217,6 +218,43 @@ _TUNABLE = (
 )
 
 
+def _check_graph_default_keys(defaults: Any) -> None:
+    if not isinstance(defaults, dict) or not set(defaults) <= set(_TUNABLE):
+        raise ConfigError(f"graph_defaults must be an object with keys from {_TUNABLE}, got {defaults!r}")
+
+
+def check_graph_defaults(defaults: Any) -> GraphConfig:
+    """Validate a map file's ``graph_defaults`` on their own, as :func:`config_for_map` does.
+
+    ``mpcgraph map import`` calls this before it writes a map, so that what it writes the map
+    loader accepts, and what the loader refuses it refuses first with the same words.
+
+    Parameters
+    ----------
+    defaults : dict
+        Setting name (from :class:`GraphConfig`) to value, lengths in m.
+
+    Returns
+    -------
+    GraphConfig
+        The defaults over :class:`GraphConfig`'s own.
+
+    Raises
+    ------
+    ConfigError
+        An unknown key, or a value of a wrong type or out of :meth:`GraphConfig.validate`'s
+        range; the error's :attr:`~mpcgraph_lib.errors.MpcGraphError.arguments` names the key.
+    """
+    _check_graph_default_keys(defaults)
+    cfg = GraphConfig(**defaults)
+    try:
+        cfg.validate()
+    except ConfigError as exc:
+        named = tuple(k for k in defaults if str(exc).startswith(k + " "))
+        raise ConfigError(str(exc), arguments=named) from None
+    return cfg
+
+
 def config_for_map(m: Map, vessel: Any = None, **overrides: Any) -> GraphConfig:
     """The graph settings for a map: defaults, then the map's ``graph_defaults``, then overrides.
 
@@ -241,10 +279,10 @@ def config_for_map(m: Map, vessel: Any = None, **overrides: Any) -> GraphConfig:
     """
     fields: dict[str, Any] = {}
     defaults = m.meta.get("graph_defaults", {})
-    if not isinstance(defaults, dict) or not set(defaults) <= set(_TUNABLE):
-        raise ConfigError(
-            f"map {m.name!r}: graph_defaults must be an object with keys from {_TUNABLE}, got {defaults!r}"
-        )
+    try:
+        _check_graph_default_keys(defaults)
+    except ConfigError as exc:
+        raise ConfigError(f"map {m.name!r}: {exc}") from None
     if vessel is not None:
         fields["vessel_width"] = float(vessel.beam)
         given = {k for k, v in overrides.items() if v is not None} | set(defaults)
