@@ -15,6 +15,7 @@ in :attr:`Map.meta`.  Built-in maps live in ``data/maps/`` and are loaded by nam
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -30,7 +31,16 @@ from .errors import MapError
 from .files import read_at_most
 from .resources import data_dir
 
-__all__ = ["Map", "load_map", "map_from_geojson", "builtin_maps", "MAX_MAP_BYTES", "MAX_COORD_M", "MAX_MAP_VERTICES"]
+__all__ = [
+    "Map",
+    "load_map",
+    "map_from_geojson",
+    "builtin_maps",
+    "map_file_sha256",
+    "MAX_MAP_BYTES",
+    "MAX_COORD_M",
+    "MAX_MAP_VERTICES",
+]
 
 #: Map files larger than this are refused before parsing (bytes).
 MAX_MAP_BYTES = 64 * 1024 * 1024
@@ -157,6 +167,31 @@ def _resolve(name_or_path: str | Path) -> tuple[Path, str]:
     if not cand.is_file():
         raise MapError(f"unknown map {str(name_or_path)!r} (built-in: {', '.join(builtin_maps())})")
     return cand, f"builtin:{name_or_path}"
+
+
+def map_file_sha256(name_or_path: str | Path) -> str:
+    """SHA-256 of the bytes of a map file, built-in (by name) or given by path.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        As for :func:`load_map`.
+
+    Returns
+    -------
+    str
+        The hexadecimal digest of the file's content (what a study was run on).
+
+    Raises
+    ------
+    MapError
+        Unknown name, a missing file, or one over :data:`MAX_MAP_BYTES`.
+    """
+    path, _ = _resolve(name_or_path)
+    data = read_at_most(path, MAX_MAP_BYTES)
+    if data is None:
+        raise MapError(f"{path}: map file is larger than the limit of {MAX_MAP_BYTES} bytes")
+    return hashlib.sha256(data).hexdigest()
 
 
 def load_map(name_or_path: str | Path) -> Map:

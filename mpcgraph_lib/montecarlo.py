@@ -33,7 +33,7 @@ from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -100,15 +100,90 @@ class StudyConfig:
     method: str = "mpc-graph"
 
     def identity(self) -> dict[str, Any]:
-        """The settings that must match for a resume (JSON-able)."""
+        """The settings that must match for a resume (JSON-able): ``study.json``.
+
+        Form :data:`IDENTITY_FORM`: every field of the scenario a run depends on (its
+        ``repr``; not the ``description``, which is prose, nor the map's and vessel's names or
+        paths), the SHA-256 of the map file's and the vessel file's content (an edited file
+        is a study with other settings; a moved one is not), the noise, seeds and method.
+
+        Returns
+        -------
+        dict
+        """
+        from .maps import map_file_sha256
+        from .vessels import vessel_file_sha256
+
+        sc = self.scenario
+        settings = {f.name: repr(getattr(sc, f.name)) for f in fields(sc) if f.name not in _NOT_SETTINGS}
         return {
-            "scenario": self.scenario.name,
-            "scenario_repr": repr(self.scenario),
+            "identity_form": IDENTITY_FORM,
+            "scenario": sc.name,
+            "scenario_settings": settings,
+            "map_sha256": map_file_sha256(sc.map),
+            "vessel_sha256": vessel_file_sha256(sc.vessel),
             "snr": self.snr,
             "snr_db": self.snr_db,
             "seed_base": self.seed_base,
             "method": self.method,
         }
+
+    def matches_first_form(self, old: Any) -> bool:
+        """Whether a ``study.json`` of the form before :data:`IDENTITY_FORM` has these settings.
+
+        That form (issue 23 replaced it) held ``repr(scenario)`` and the map's and vessel's
+        names or paths, not their content; it is accepted once, when everything but the
+        scenario's ``description`` matches, and then rewritten in the new form.  What the
+        files held then cannot be checked.
+
+        Parameters
+        ----------
+        old : Any
+            The parsed ``study.json``.
+
+        Returns
+        -------
+        bool
+        """
+        if not isinstance(old, dict) or set(old) != {
+            "scenario",
+            "scenario_repr",
+            "snr",
+            "snr_db",
+            "seed_base",
+            "method",
+        }:
+            return False
+        plain = {"scenario": self.scenario.name, "snr": self.snr, "snr_db": self.snr_db}
+        plain.update(seed_base=self.seed_base, method=self.method)
+        if any(old[k] != v for k, v in plain.items()):
+            return False
+        # repr(scenario) ends with its last field, ", description='...')": compare all before it
+        now = repr(self.scenario)
+        tail = f", description={self.scenario.description!r})"
+        head = now[: -len(tail)] + ", description="
+        rest = old["scenario_repr"][len(head) :] if isinstance(old["scenario_repr"], str) else ""
+        return now.endswith(tail) and old["scenario_repr"].startswith(head) and _is_str_repr_then_paren(rest)
+
+
+#: Form of :meth:`StudyConfig.identity` (``identity_form`` in ``study.json``); the form before
+#: it (no such key) is accepted once by :meth:`StudyConfig.matches_first_form`.
+IDENTITY_FORM = 2
+#: Scenario fields that are not settings of a run: prose, and the files' names (their content
+#: is recorded instead).
+_NOT_SETTINGS = ("description", "map", "vessel")
+
+
+def _is_str_repr_then_paren(text: str) -> bool:
+    """``text`` is the ``repr`` of a string followed by ``)`` and nothing else."""
+    import ast
+
+    if not text.endswith(")"):
+        return False
+    try:
+        return isinstance(ast.literal_eval(text[:-1]), str)
+    except (ValueError, SyntaxError):
+        return False
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -520,7 +595,7 @@ def run_many(
     finished = False
     try:
         with _signals_stop_the_study():
-            folder.check_settings(cfg.identity(), force)
+            folder.check_settings(cfg.identity(), force, first_form=cfg.matches_first_form)
             done = folder.resume(seeds, force)
             n_before = len(done)
             wall, n_workers, notes = _run_missing(folder, cfg, seeds, done, workers, client, progress)

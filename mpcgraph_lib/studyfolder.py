@@ -279,7 +279,9 @@ class StudyFolder:
             except OSError:
                 pass
 
-    def check_settings(self, ident: dict[str, Any], force: bool) -> None:
+    def check_settings(
+        self, ident: dict[str, Any], force: bool, first_form: Callable[[Any], bool] | None = None
+    ) -> None:
         """Refuse (or, with ``force``, discard) a study of other settings in the folder; write ``study.json``.
 
         Parameters
@@ -288,6 +290,9 @@ class StudyFolder:
             The settings that must match for a resume (JSON-able).
         force : bool
             Discard a study of other settings (its results, summary and trajectories).
+        first_form : callable, optional
+            Given the parsed ``study.json`` of an earlier form of the identity, whether its
+            settings match; such a study is resumed and ``study.json`` rewritten as ``ident``.
 
         Raises
         ------
@@ -299,7 +304,7 @@ class StudyFolder:
                 old = json.loads(self.study.read_text())
             except (json.JSONDecodeError, UnicodeDecodeError):
                 old = None
-            if old != ident:
+            if old != ident and not (first_form is not None and first_form(old)):
                 if not force:
                     raise ConfigError(
                         f"out {str(self.out)!r} holds a study with other settings; set force to discard it",

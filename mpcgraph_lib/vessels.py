@@ -24,6 +24,7 @@ unit and its source.  A user adds a vessel by adding a file (see
 
 from __future__ import annotations
 
+import hashlib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -38,6 +39,7 @@ from .files import read_at_most
 from .resources import data_dir
 
 __all__ = [
+    "vessel_file_sha256",
     "Vessel",
     "Bounds",
     "STATE_NAMES",
@@ -538,6 +540,31 @@ def vessel_from_dict(doc: dict, src: str = "<vessel>") -> Vessel:
     if np.any(np.diag(vessel.D_linear) < 0) or np.any(vessel.D_quadratic < 0):
         raise VesselError(f"{src}: damping must be dissipative (Fossen signs: X_u, Y_v, N_r, X_uu, Y_vv, N_rr <= 0)")
     return vessel
+
+
+def vessel_file_sha256(name_or_path: str | Path) -> str:
+    """SHA-256 of the bytes of a vessel file, built-in (by name) or given by path.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        As for :func:`load_vessel`.
+
+    Returns
+    -------
+    str
+        The hexadecimal digest of the file's content (what a study was run on).
+
+    Raises
+    ------
+    VesselError
+        Unknown name, a missing file, or one over :data:`MAX_VESSEL_BYTES`.
+    """
+    path = _resolve(name_or_path)
+    data = read_at_most(path, MAX_VESSEL_BYTES)
+    if data is None:
+        raise VesselError(f"{path}: vessel file is larger than the limit of {MAX_VESSEL_BYTES} bytes")
+    return hashlib.sha256(data).hexdigest()
 
 
 def load_vessel(name_or_path: str | Path) -> Vessel:

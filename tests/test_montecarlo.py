@@ -527,3 +527,132 @@ def test_montecarlo_on_a_custom_map_start_and_goal_is_the_same_with_1_and_2_work
         [14.0, 4.0],
     )
     assert s["runs"] == 2 and s["workers"] == 2
+
+
+# ---------------------------------------------------------------------------------------
+# a study knows what it was run on (issue 23): the content of its map and vessel files
+
+
+def _own_files(tmp_path: Path) -> tuple[Path, Path]:
+    """A small arena (one obstacle) and a copy of the fully actuated vessel, in the test's folder."""
+    from mapdocs import collection, feature, ring, write_json
+
+    doc = collection(
+        feature("workspace", [ring(0, 0, 16, 8)]),
+        feature("obstacle", [ring(7, 2.5, 9, 5.5)]),
+        name="my-arena",
+        graph_defaults={"delta": 0.5, "max_side": 4.0},
+    )
+    arena = write_json(tmp_path / "my.geojson", doc)
+    boat = tmp_path / "myboat.toml"
+    shutil.copyfile(Path(scenarios.__file__).parent.parent / "data" / "vessels" / "fully-actuated.toml", boat)
+    return arena, boat
+
+
+def _own_scenario(arena: Path, boat: Path, **change) -> scenarios.Scenario:
+    sc = scenarios.custom_scenario(str(arena), str(boat), (2.0, 4.0, 0.0), (14.0, 4.0), t_max=2.0)
+    return dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, terminal="scaled-q"), **change)
+
+
+def _edit(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+
+
+def _first_form(cfg: StudyConfig) -> dict:
+    """``study.json`` as the code before issue 23 wrote it."""
+    return {
+        "scenario": cfg.scenario.name,
+        "scenario_repr": repr(cfg.scenario),
+        "snr": cfg.snr,
+        "snr_db": cfg.snr_db,
+        "seed_base": cfg.seed_base,
+        "method": cfg.method,
+    }
+
+
+@pytest.mark.parametrize("edited", ["vessel", "map"])
+def test_an_edited_map_or_vessel_file_is_a_study_with_other_settings(edited, tmp_path, capsys, monkeypatch):
+    """``montecarlo --map my.geojson --vessel myboat.toml``, the file edited, the same command with more
+    ``--runs``: refused in one line, the first study untouched (it used to resume and mix two boats)."""
+    arena, boat = _own_files(tmp_path)
+    real = montecarlo.run_many
+
+    def short(cfg, *args, **kwargs):  # the CLI's scenario with 2 s runs
+        sc = dataclasses.replace(
+            cfg.scenario, t_max=2.0, mpc=dataclasses.replace(cfg.scenario.mpc, terminal="scaled-q")
+        )
+        return real(dataclasses.replace(cfg, scenario=sc), *args, **kwargs)
+
+    monkeypatch.setattr(montecarlo, "run_many", short)
+    out = tmp_path / "study"
+    argv = ["montecarlo", "--map", str(arena), "--vessel", str(boat), "--start", "2,4", "--goal", "14,4"]
+    argv += ["--out", str(out), "--quiet", "--workers", "1"]
+    assert cli([*argv, "--runs", "1"]) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    snapshot = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    if edited == "vessel":
+        _edit(boat, "m   = { value = 23.8,", "m   = { value = 30.5,")
+    else:
+        _edit(arena, "[9, 5.5]", "[9, 6.5]")
+    code = cli([*argv, "--runs", "2"])
+    out_text, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err + out_text
+    assert err.startswith(f"mpcgraph montecarlo: error: --out {str(out)!r} holds a study with other settings")
+    assert "use --force" in err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == snapshot
+
+
+def test_the_identity_records_content_not_names_and_not_the_description(tmp_path):
+    arena, boat = _own_files(tmp_path)
+    cfg = StudyConfig(_own_scenario(arena, boat), snr=1.0)
+    ident = cfg.identity()
+    assert ident["identity_form"] == montecarlo.IDENTITY_FORM
+    assert ident["vessel_sha256"] == __import__("hashlib").sha256(boat.read_bytes()).hexdigest()
+    # a new description, or the same files under other names: the same study
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    arena2, boat2 = shutil.copy(arena, moved / "a.geojson"), shutil.copy(boat, moved / "b.toml")
+    assert (
+        StudyConfig(_own_scenario(Path(arena2), Path(boat2), description="another text"), snr=1.0).identity() == ident
+    )
+    # every setting a run depends on counts
+    assert StudyConfig(_own_scenario(arena, boat, t_max=3.0), snr=1.0).identity() != ident
+    assert StudyConfig(_own_scenario(arena, boat, goal=(14.0, 4.5)), snr=1.0).identity() != ident
+
+
+def test_a_study_of_the_first_identity_form_resumes_once_and_is_rewritten(tmp_path):
+    arena, boat = _own_files(tmp_path)
+    cfg = StudyConfig(_own_scenario(arena, boat, description="the first words"), snr=1.0)
+    out = tmp_path / "old"
+    run_many(cfg, 1, out, workers=1, progress=False)
+    (out / "study.json").write_text(json.dumps(_first_form(cfg)))  # as the code before issue 23 left it
+    (out / "summary.json").unlink()
+    first_row = table(out)
+    # the description changed since (prose, not a setting): still the same study
+    now = StudyConfig(dataclasses.replace(cfg.scenario, description="other words"), snr=1.0)
+    run_many(now, 2, out, workers=1, progress=False)
+    rows = table(out)
+    assert rows[:1] == first_row and [r["seed"] for r in rows] == ["0", "1"]
+    assert json.loads((out / "study.json").read_text()) == json.loads(json.dumps(now.identity()))
+
+
+@pytest.mark.parametrize(
+    "change", [{"snr": 4.0}, {"seed_base": 5}, {"scenario_t_max": 3.0}, {"scenario_repr": "Scenario(name='x')"}]
+)
+def test_a_study_of_the_first_identity_form_with_other_settings_is_refused(change, tmp_path):
+    arena, boat = _own_files(tmp_path)
+    cfg = StudyConfig(_own_scenario(arena, boat), snr=1.0)
+    out = tmp_path / "old"
+    out.mkdir()
+    old = _first_form(cfg)
+    if "scenario_t_max" in change:
+        old["scenario_repr"] = repr(dataclasses.replace(cfg.scenario, t_max=3.0))
+    else:
+        old.update(change)
+    (out / "study.json").write_text(json.dumps(old))
+    before = (out / "study.json").read_bytes()
+    with pytest.raises(ConfigError, match="other settings.*set force"):
+        run_many(cfg, 2, out, workers=1, progress=False)
+    assert (out / "study.json").read_bytes() == before and sorted(p.name for p in out.iterdir()) == ["study.json"]
