@@ -465,6 +465,59 @@ def _cover(
     return missed
 
 
+def _saddle(dist: np.ndarray, lo: float, hi: float, ca: tuple[int, int], cb: tuple[int, int]) -> tuple[int, int] | None:
+    """The cell where the water around ``ca`` first meets the water around ``cb`` as the level falls.
+
+    ``ca`` and ``cb`` lie in different 4-connected parts of ``dist >= hi`` and in one part of
+    ``dist >= lo``.  The cells with ``lo <= dist < hi`` are added in decreasing distance to
+    land (a union-find over the parts at ``hi`` and the added cells); the cell whose addition
+    joins the two parts is the narrowest place of the best path (a saddle of the distance
+    field).  Cells along the shore at the same distance elsewhere never join the two parts,
+    so they are never named (the rule before picked any of them: for a wall with one gap it
+    named the workspace's corner).
+
+    Parameters
+    ----------
+    dist : (nx, ny) ndarray
+        Distance to land of every raster cell, m.
+    lo, hi : float
+        Levels (m) at which ``ca`` and ``cb`` are, and are not, joined.
+    ca, cb : tuple of int
+        Raster cells of the two points.
+
+    Returns
+    -------
+    tuple of int or None
+        The saddle cell, or ``None`` if the cells in ``[lo, hi)`` do not join the points.
+    """
+    lab_hi, n_hi = ndimage.label(dist >= hi)
+    bi, bj = np.nonzero((dist >= lo) & (dist < hi))
+    order = np.argsort(-dist[bi, bj], kind="stable")
+    parent = np.arange(n_hi + 1 + len(bi))
+    added = np.zeros(dist.shape, dtype=np.int64)  # id of an added cell, 0: not added
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = int(parent[x])
+        return x
+
+    ra, rb = int(lab_hi[ca]), int(lab_hi[cb])
+    nx, ny = dist.shape
+    for k in order:
+        i, j = int(bi[k]), int(bj[k])
+        me = n_hi + 1 + int(k)
+        added[i, j] = me
+        for ni, nj in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+            if 0 <= ni < nx and 0 <= nj < ny:
+                other = int(lab_hi[ni, nj]) or int(added[ni, nj])
+                if other:
+                    parent[find(other)] = find(me)
+        if find(ra) == find(rb):
+            return i, j
+    return None
+
+
 @dataclass(frozen=True)
 class Gap:
     """The widest water passage joining two points.
@@ -541,14 +594,9 @@ def narrowest_gap(
             lo = mid
         else:
             hi = mid
-    # the narrowest place: a cell of the region joined at ``lo`` that is gone at ``hi``, beside a's side
-    lab_lo = joined(lo)[1]
-    region = lab_lo == lab_lo[ca]
-    lab_hi = joined(hi)[1]
-    gone = region & (dist < hi)
-    if lab_hi[ca] > 0:
-        beside = gone & ndimage.binary_dilation(lab_hi == lab_hi[ca], structure=np.ones((3, 3), dtype=bool))
-        gone = beside if beside.any() else gone
-    cand = np.argwhere(gone) if gone.any() else np.argwhere(region)
-    i, j = cand[np.argmax(dist[cand[:, 0], cand[:, 1]])]
+    where = _saddle(dist, max(lo, 1e-12), hi, ca, cb)
+    if where is None:  # cannot happen: the cells in [lo, hi) join a and b, as joined(lo) says
+        i, j = ca
+    else:
+        i, j = where
     return Gap(2.0 * lo, (float(xs[i]), float(ys[j])))

@@ -15,7 +15,7 @@ import pytest
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mapdocs import collection, feature
+from mapdocs import collection, feature, ring
 
 from mpcgraph_lib import connectivity, graph, maps, policy
 from mpcgraph_lib.errors import PlanningError
@@ -144,3 +144,87 @@ def test_settings_derived_from_map_and_vessel_unless_the_map_has_them(vessel):
     assert graph.config_for_map(bare, vessel=v, delta=0.5).delta == 0.5  # an override wins
     withdefaults = water_map(DIAGONAL, delta=2.0, max_side=8.0)
     assert (graph.config_for_map(withdefaults, vessel=v).delta, graph.config_for_map(withdefaults).delta) == (2.0, 2.0)
+
+
+# ---------------------------------------------------------------------------------------
+# the error names the narrowest gap where it is (issue 23: it named the workspace's corner)
+
+
+def wall_map(axis: int, at: float, gap_centre: float, gap_width: float, side: float = 40.0, delta: float = 0.4):
+    """A map document: a square workspace cut by a wall 1 m thick (along x for ``axis`` 0, along y
+    for 1) at ``at``, with one gap ``gap_width`` wide centred at ``gap_centre``; and the gap as a box."""
+    lo, hi = gap_centre - gap_width / 2, gap_centre + gap_width / 2
+    if axis == 0:
+        walls = [(0, at - 0.5, lo, at + 0.5), (hi, at - 0.5, side, at + 0.5)]
+        gap = shapely.box(lo, at - 0.5, hi, at + 0.5)
+    else:
+        walls = [(at - 0.5, 0, at + 0.5, lo), (at - 0.5, hi, at + 0.5, side)]
+        gap = shapely.box(at - 0.5, lo, at + 0.5, hi)
+    doc = collection(
+        feature("workspace", [ring(0, 0, side, side)]),
+        *(feature("obstacle", [ring(*w)]) for w in walls),
+        name="wall",
+        graph_defaults={"delta": delta, "max_side": 4.0},
+    )
+    return doc, gap
+
+
+def named_point(msg: str) -> tuple[float, float, float]:
+    w, x, y = (
+        float(v)
+        for v in re.search(r"narrowest gap on the best path is ([\d.]+) m at \(([\d.-]+), ([\d.-]+)\)", msg).groups()
+    )
+    return w, x, y
+
+
+@pytest.mark.parametrize(
+    ("axis", "at", "gap_centre", "start", "goal"),
+    [
+        (0, 30.0, 20.0, (5.0, 5.0), (5.0, 38.0)),  # the case of the issue: reported at (0.1, 0.1)
+        (0, 30.0, 3.0, (35.0, 5.0), (35.0, 38.0)),
+        (0, 12.0, 36.5, (2.0, 2.0), (2.0, 20.0)),
+        (1, 25.0, 8.0, (5.0, 35.0), (35.0, 35.0)),
+    ],
+)
+def test_a_wall_with_one_gap_too_narrow_names_the_gap(axis, at, gap_centre, start, goal, tmp_path, capsys):
+    """Through ``mpcgraph route``: one line, the gap's width and a point inside it (within one cell)."""
+    from cli_checks import assert_user_error, run
+
+    doc, gap = wall_map(axis, at, gap_centre, 0.3)
+    path = tmp_path / "wall.geojson"
+    path.write_text(json.dumps(doc))
+    out = tmp_path / "route.json"
+    argv = ["route", "--map", str(path), "--start", ",".join(map(str, start)), "--goal", ",".join(map(str, goal))]
+    line = assert_user_error(capsys, run([*argv, "--out", str(out)]), "no water passage at least 0.4 m wide")
+    w, x, y = named_point(line)
+    assert 0.1 < w <= 0.3 and gap.distance(shapely.Point(x, y)) <= 0.4  # one grid cell (delta)
+    assert not out.exists()
+
+
+@st.composite
+def walls_with_one_gap(draw):
+    """A wall across a 20 m square at a random place and orientation, with one gap of known place and width."""
+    axis = draw(st.sampled_from([0, 1]))
+    at = draw(st.floats(5.0, 15.0))
+    width = draw(st.floats(0.1, 0.35))  # the vessel needs 0.4 m: never fits
+    centre = draw(st.floats(1.0, 19.0))
+    return axis, round(at, 2), round(centre, 2), round(width, 3)
+
+
+@settings(max_examples=15, deadline=None)
+@given(walls_with_one_gap(), st.integers(0, 2**16))
+def test_property_the_error_names_a_point_within_one_cell_of_the_gap(case, seed):
+    axis, at, centre, width = case
+    doc, gap = wall_map(axis, at, centre, width, side=20.0, delta=0.4)
+    m = maps.map_from_geojson(doc)
+    a, b = ((10.0, at - 4.0), (10.0, at + 4.0)) if axis == 0 else ((at - 4.0, 10.0), (at + 4.0, 10.0))
+    g = graph.build_graph(m, graph.config_for_map(m, vessel_width=0.4), seed, points=(a, b))
+    with pytest.raises(PlanningError, match="not reachable") as err:
+        policy.plan(g, a, b, m)
+    msg = str(err.value)
+    # (a gap of 0.31 m can cover 4 raster cells of 0.1 m and be measured 0.4 m: then the error says
+    # the repair phase did not join them, still naming the gap)
+    if "narrower than" in msg:  # a gap finer than the raster: no place named, nothing to check
+        return
+    _, x, y = named_point(msg)
+    assert gap.distance(shapely.Point(x, y)) <= g.params.delta_resolved, (msg, gap.bounds)
