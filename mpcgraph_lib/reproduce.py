@@ -14,9 +14,13 @@ Every notebook starts with ``S = notebook_settings()``:
 
 from __future__ import annotations
 
+import asyncio
 import os
+import signal
 import sys
 import time
+from collections.abc import Generator
+from contextlib import asynccontextmanager, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +34,43 @@ __all__ = [
     "repository_root",
     "run_notebooks",
     "notebook_paths",
+    "NotebooksInterrupted",
 ]
+
+#: Signals that stop :func:`run_notebooks` cleanly (unless ignored when it starts, as under ``nohup``).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: Seconds the kernel gets to end an interrupted cell before it is shut down.
+INTERRUPT_GRACE_S = 10.0
+
+
+class NotebooksInterrupted(KeyboardInterrupt):
+    """:func:`run_notebooks` stopped by a signal; the notebook that was running is left as it was.
+
+    Parameters
+    ----------
+    signum : int
+        The signal (``signal.SIGINT``, ``SIGTERM`` or ``SIGHUP``).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def _signals_interrupt(watched: tuple[int, ...]) -> Generator[None, None, None]:
+    """Outside the kernel's event loop, the ``watched`` signals raise :class:`NotebooksInterrupted`."""
+
+    def stop(signum: int, frame: Any) -> None:
+        raise NotebooksInterrupted(signum)
+
+    previous = {s: signal.signal(s, stop) for s in watched}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
 
 #: Notebooks that go beyond the paper with thousands of extra missions in full mode (robustness
 #: curves over the SNR, the trajectory baseline): ``mpcgraph reproduce`` runs them only with
@@ -96,10 +136,10 @@ def notebook_paths(studies: bool = True) -> list[Path]:
     return [p for p in paths if studies or p.stem not in STUDY_NOTEBOOKS]
 
 
-def _streaming_client(nb: Any, path: Path, timeout: int, stream: Any) -> Any:
+def _streaming_client(nb: Any, path: Path, timeout: int, stream: Any, watched: tuple[int, ...] = ()) -> Any:
     """An nbclient executor that also writes to ``stream``, as it happens, which code cell of
     which notebook runs and everything the kernel prints (a Monte Carlo study's progress line:
-    runs done / total, rate, time left)."""
+    runs done / total, rate, time left); the ``watched`` signals stop it (``stopped_by``)."""
     from nbclient import NotebookClient
 
     from .montecarlo import PROGRESS_LINE
@@ -119,19 +159,61 @@ def _streaming_client(nb: Any, path: Path, timeout: int, stream: Any) -> Any:
                 msg = {**msg, "content": {**msg["content"], "text": kept}}
             return super().output(outs, msg, display_id, cell_index)
 
-    def on_cell_start(cell: Any, cell_index: int) -> None:
+    def note_cell(cell: Any, cell_index: int) -> None:
         if cell.cell_type == "code":
             seen[cell_index] = len(seen) + 1
             stream.write(f"\n{path.name}: cell {seen[cell_index]}/{n_code}\n")
             stream.flush()
 
-    return _Streaming(
+    class _Stoppable(_Streaming):
+        """A signal interrupts the running cell (the kernel's KeyboardInterrupt) and is remembered;
+        nbclient's own handlers, which shut the kernel down under the running cell (three
+        tracebacks), are replaced.  A kernel that does not end the cell within
+        :data:`INTERRUPT_GRACE_S`, or a second signal, shuts the kernel down."""
+
+        stopped_by: int | None = None
+
+        def _stop(self, signum: int) -> None:
+            loop = asyncio.get_event_loop()
+            if self.stopped_by is None:
+                self.stopped_by = signum
+                asyncio.ensure_future(self.km.interrupt_kernel())
+                loop.call_later(INTERRUPT_GRACE_S, self._kill)
+            else:
+                self._kill()
+
+        def _kill(self) -> None:
+            if self.km is not None and self.km.has_kernel:
+                asyncio.ensure_future(self.km.shutdown_kernel(now=True))
+
+        @asynccontextmanager
+        async def async_setup_kernel(self, **kwargs: Any) -> Any:
+            async with super().async_setup_kernel(**kwargs):
+                loop = asyncio.get_event_loop()
+                for s in STOP_SIGNALS:
+                    if s in watched:
+                        loop.add_signal_handler(s, self._stop, s)
+                    elif loop.remove_signal_handler(s):  # nbclient's, on a signal that was ignored
+                        signal.signal(s, signal.SIG_IGN)
+                try:
+                    yield
+                finally:
+                    for s in watched:
+                        loop.remove_signal_handler(s)
+
+    def on_cell_start(cell: Any, cell_index: int) -> None:
+        if client.stopped_by is not None:  # a signal between two cells: run no other
+            raise NotebooksInterrupted(client.stopped_by)
+        note_cell(cell, cell_index)
+
+    client = _Stoppable(
         nb,
         timeout=timeout,
         kernel_name="python3",
         resources={"metadata": {"path": str(path.parent)}},
         on_cell_start=on_cell_start,
     )
+    return client
 
 
 def run_notebooks(
@@ -164,6 +246,10 @@ def run_notebooks(
     ------
     ConfigError
         A number in ``only`` that no notebook has.
+    NotebooksInterrupted
+        SIGINT, SIGTERM or SIGHUP (each unless ignored when the run starts): the running cell
+        is interrupted, the kernel shut down, and the notebook that was running is not
+        written (it keeps what it held).
 
     Returns
     -------
@@ -187,12 +273,22 @@ def run_notebooks(
                 f"only: no notebook numbered {bad[0]!r} (choose from {', '.join(known)})", arguments=("only",)
             )
         paths = [p for p in paths if p.name[:2] in only]
+    watched = tuple(s for s in STOP_SIGNALS if signal.getsignal(s) is not signal.SIG_IGN)
     for path in paths:
         t0 = time.perf_counter()
-        nb = nbformat.read(path, as_version=4)
-        _streaming_client(nb, path, timeout, stream or sys.stderr).execute()
-        if not fast:
-            write_text_atomic(path, nbformat.writes(nb))
+        with _signals_interrupt(watched):
+            nb = nbformat.read(path, as_version=4)
+            client = _streaming_client(nb, path, timeout, stream or sys.stderr, watched)
+            try:
+                client.execute()
+            except Exception:
+                if client.stopped_by is not None:  # the interrupted cell's error, or the kernel shut down
+                    raise NotebooksInterrupted(client.stopped_by) from None
+                raise
+            if client.stopped_by is not None:  # the signal came as the last cell ended
+                raise NotebooksInterrupted(client.stopped_by)
+            if not fast:
+                write_text_atomic(path, nbformat.writes(nb))
         times.append((path.name, time.perf_counter() - t0))
         print(f"{path.name}: {times[-1][1]:.1f} s", flush=True)
     return times

@@ -185,3 +185,76 @@ def test_only_runs_the_named_notebooks(tmp_path, monkeypatch, capsys):
     assert main(["reproduce", "--fast", "--only", "7"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["mpcgraph reproduce: error: --only: no notebook numbered '7' (choose from 01, 02)"], err
+
+
+# ---------------------------------------------------------------------------------------
+# interrupted (issue 23): one line and exit 130 / 143 / 129 as every other command, the
+# notebook left as it was
+
+_DRIVER = """
+import signal, sys
+from pathlib import Path
+from mpcgraph_lib import cli, reproduce
+# as started from a terminal (a shell starts background jobs with SIGINT ignored)
+signal.signal(signal.SIGINT, signal.default_int_handler)
+notebook = Path(sys.argv[1])
+reproduce.notebook_paths = lambda studies=True: [notebook]
+sys.exit(cli.main(["reproduce"]))
+"""
+
+
+def _tiny_notebook(path, marker) -> None:
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    code = f"import pathlib, time\npathlib.Path({str(marker)!r}).write_text('running')\ntime.sleep(120)"
+    nb.cells = [nbformat.v4.new_markdown_cell("a tiny notebook"), nbformat.v4.new_code_cell(code)]
+    nbformat.write(nb, path)
+
+
+@pytest.mark.parametrize(
+    ("signame", "group", "code"), [("SIGINT", True, 130), ("SIGTERM", False, 143), ("SIGHUP", False, 129)]
+)
+def test_an_interrupted_reproduce_is_one_line_and_leaves_the_notebook(signame, group, code, tmp_path):
+    """Ctrl-C (SIGINT to the process group), SIGTERM or SIGHUP to ``mpcgraph reproduce`` in full
+    mode while a cell runs: before, three tracebacks (ZMQError, DeadKernelError, an nbclient
+    assertion) and exit 1."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    nb, marker = tmp_path / "01_tiny.ipynb", tmp_path / "running"
+    _tiny_notebook(nb, marker)
+    before = nb.read_bytes()
+    driver = tmp_path / "driver.py"
+    driver.write_text(_DRIVER)
+    proc = subprocess.Popen(
+        [sys.executable, str(driver), str(nb)],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        t0 = time.monotonic()
+        while not marker.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
+            time.sleep(0.05)
+        assert marker.exists(), proc.communicate()
+        sig = getattr(signal, signame)
+        os.killpg(proc.pid, sig) if group else os.kill(proc.pid, sig)
+        t0 = time.monotonic()
+        stdout, stderr = proc.communicate(timeout=60)
+        stop_s = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == code, (proc.returncode, stderr)
+    assert stderr.splitlines()[-1] == f"mpcgraph reproduce: interrupted ({signame})", stderr
+    assert "Traceback" not in stderr + stdout and "Error" not in stderr, stderr
+    assert stop_s < 15, f"took {stop_s:.1f} s to stop"
+    assert nb.read_bytes() == before  # the full mode writes a notebook only when it ran to its end
+    assert not [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
