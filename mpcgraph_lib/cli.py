@@ -13,7 +13,9 @@ import math
 import re
 import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -390,7 +392,9 @@ def _cmd_view(args: argparse.Namespace) -> int:
         print(f"no display: serving the web viewer on http://127.0.0.1:{args.port} only (Ctrl-C stops it)", flush=True)
     try:
         return subprocess.call(cmd)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, _Interrupted):  # SIGTERM / SIGHUP: reported as for every command
+            raise
         return 0
 
 
@@ -584,6 +588,42 @@ def _join_negative_points(argv: list[str]) -> list[str]:
     return out
 
 
+class _Interrupted(KeyboardInterrupt):
+    """SIGTERM or SIGHUP during a command: handled as Ctrl-C (``finally`` clauses run, e.g. a
+    compilation's temporary files are removed), then one line and exit ``128 + signum``.
+
+    Parameters
+    ----------
+    signum : int
+        The signal's number.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def _signals_interrupt() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`_Interrupted` in the main thread, unless ignored at the start
+    (``nohup``); ``montecarlo`` and ``reproduce`` install their own handlers within."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame: Any) -> None:
+        raise _Interrupted(signum)
+
+    old = {
+        s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP) if signal.getsignal(s) is not signal.SIG_IGN
+    }
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``mpcgraph`` command line.
 
@@ -601,7 +641,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(_join_negative_points(list(sys.argv[1:] if argv is None else argv)))
     prog = f"mpcgraph {args.cmd}"
     try:
-        return int(args.func(args) or 0)
+        with _signals_interrupt():
+            return int(args.func(args) or 0)
     except MpcGraphError as exc:
         print(f"{prog}: error: {_flag_wording(exc)}", file=sys.stderr)
         return 2

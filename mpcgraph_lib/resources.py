@@ -10,9 +10,16 @@ ingredients), shared by every process of a Monte Carlo study.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
-__all__ = ["data_dir", "cache_dir"]
+__all__ = ["data_dir", "cache_dir", "sweep_stale_temporaries", "TEMPORARY_NAME"]
+
+#: Name of a temporary file of :func:`mpcgraph_lib.codegen.compile_source` in the cache:
+#: ``.<name>_<key>_<pid>_<ns>.c`` or ``.so`` (pid of the process that writes it).
+TEMPORARY_NAME = re.compile(r"\.(?P<name>.+)_(?P<key>[0-9a-f]{16})_(?P<pid>\d+)_(?P<ns>\d+)\.(?:c|so)")
+#: Cache folders already swept by this process.
+_SWEPT: set[Path] = set()
 
 
 def cache_dir() -> Path:
@@ -23,7 +30,59 @@ def cache_dir() -> Path:
     pathlib.Path
         The folder (it may not exist yet).
     """
-    return Path(os.environ.get("MPCGRAPH_CACHE", Path.home() / ".cache" / "mpcgraph"))
+    path = Path(os.environ.get("MPCGRAPH_CACHE", Path.home() / ".cache" / "mpcgraph"))
+    if path not in _SWEPT:  # the first time this process opens the cache
+        _SWEPT.add(path)
+        sweep_stale_temporaries(path)
+    return path
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    except OverflowError:  # a pid beyond the range: no such process
+        return False
+    return True
+
+
+def sweep_stale_temporaries(cache: Path) -> list[Path]:
+    """Remove the temporary files of compilations whose process is gone.
+
+    A ``run`` killed while it compiles (SIGKILL, or a Monte Carlo worker ended by its pool)
+    leaves its ``.<name>_<key>_<pid>_<ns>.c`` / ``.so`` (:data:`TEMPORARY_NAME`) in the cache;
+    they are removed when no process of that pid is alive on this machine.  The compiled
+    libraries, other files and the temporaries of live processes are never touched.  The cache
+    is taken to be local to this machine (a pid is looked up here).
+
+    Parameters
+    ----------
+    cache : pathlib.Path
+        The cache folder (:func:`cache_dir`); a missing folder is nothing to sweep.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files removed.
+    """
+    removed = []
+    try:
+        entries = list(os.scandir(cache))
+    except OSError:  # no cache yet, or not a folder
+        return removed
+    for entry in entries:
+        m = TEMPORARY_NAME.fullmatch(entry.name)
+        if m is None or not entry.is_file(follow_symlinks=False) or _alive(int(m["pid"])):
+            continue
+        try:
+            os.unlink(entry.path)
+        except OSError:  # removed meanwhile by another sweeping process
+            continue
+        removed.append(Path(entry.path))
+    return removed
 
 
 def data_dir(kind: str) -> Path:

@@ -44,6 +44,7 @@ __all__ = [
     "Bounds",
     "STATE_NAMES",
     "MAX_VESSEL_BYTES",
+    "MAX_THRUSTERS",
     "load_vessel",
     "vessel_from_dict",
     "builtin_vessels",
@@ -61,6 +62,11 @@ STATE_NAMES = ("x", "y", "psi", "u", "v", "r")
 
 #: Vessel files larger than this are refused before parsing (bytes; the built-in ones are ~3 kB).
 MAX_VESSEL_BYTES = 1024 * 1024
+#: Most thrusters a vessel may have.  The NMPC's generated C code (its linearisation and the
+#: ``rti-riccati`` step) grows with the thruster count times the horizon: 10 000 thrusters
+#: validated in milliseconds and then kept gcc busy for minutes.  A 3-DOF surface vessel
+#: rarely has more than 8 (CyberShip II: 4).
+MAX_THRUSTERS = 16
 
 #: Numeric algebra for :func:`state_derivative` (numpy arrays, broadcasting over leading axes).
 NUMPY = SimpleNamespace(
@@ -508,6 +514,11 @@ def vessel_from_dict(doc: dict, src: str = "<vessel>") -> Vessel:
         raise VesselError(f"{src}: thrusters.T is not a numeric matrix: {t_entry.get('value')!r}") from None
     if T.ndim != 2 or T.shape[0] != 3 or T.shape[1] < 1:
         raise VesselError(f"{src}: thrusters.T must be 3 x m (rows X, Y, N), got shape {T.shape}")
+    if T.shape[1] > MAX_THRUSTERS:
+        raise VesselError(
+            f"{src}: thrusters.T has {T.shape[1]} columns (thrusters), more than the limit of {MAX_THRUSTERS} "
+            "(vessels.MAX_THRUSTERS: the NMPC's generated code grows with the thruster count)"
+        )
     if not np.all(np.isfinite(T)):
         raise VesselError(f"{src}: thrusters.T has non-finite entries")
     names = thr.get("names", [f"F{j + 1}" for j in range(T.shape[1])])

@@ -400,6 +400,17 @@ BAD_FILES = {
         edit(BASE_TEXT, "thrusters", "T", '{ value = [[1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0]], unit = "1; 1; m" }'),
         ["thrusters.T", "(2, 4)"],
     ),
+    "10 000 thrusters": (
+        edit(
+            BASE_TEXT,
+            "thrusters",
+            "T",
+            "{ value = ["
+            + ", ".join("[" + ", ".join([v] * 10_000) + "]" for v in ("1.0", "0.0", "0.1"))
+            + '], unit = "1; 1; m" }',
+        ),
+        ["thrusters.T has 10000 columns", "more than the limit of 16", "MAX_THRUSTERS"],
+    ),
     "ragged thruster matrix": (
         edit(BASE_TEXT, "thrusters", "T", '{ value = [[1.0, 1.0], [0.0], [0.1, 0.2]], unit = "1; 1; m" }'),
         ["thrusters.T"],
@@ -458,3 +469,19 @@ def test_rk4_substeps_converge_to_the_same_state(x0, substeps, dt):
     assert np.all(np.isfinite(a))
     e1, e2 = np.max(np.abs(a - ref)), np.max(np.abs(b - ref))
     assert e2 <= e1 / 2 + 1e-13
+
+
+def test_a_vessel_of_10000_thrusters_is_refused_at_load_through_run(tmp_path, capsys):
+    """Before: the file validated and ``run`` then sat in gcc for minutes."""
+    import time
+
+    from cli_checks import assert_user_error, run
+
+    big = tmp_path / "big.toml"
+    big.write_text(BAD_FILES["10 000 thrusters"][0])
+    out = tmp_path / "out"
+    argv = ["run", "--map", "four-obstacles", "--vessel", str(big), "--start", "3,3", "--goal", "37,37"]
+    t0 = time.monotonic()
+    line = assert_user_error(capsys, run([*argv, "--out", str(out)]), "thrusters.T has 10000 columns", "limit of 16")
+    assert time.monotonic() - t0 < 10 and str(big) in line
+    assert not out.exists()
