@@ -37,7 +37,7 @@ import shapely
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
-from .cellgrid import CellGrid, expand_along, grow_square, overlap_pairs
+from .cellgrid import RASTER_CHUNK_CELLS, CellGrid, expand_along, grow_square, overlap_pairs
 from .maps import Map
 
 __all__ = [
@@ -149,6 +149,54 @@ def _sub_cells(bi: np.ndarray, bj: np.ndarray, k: int) -> tuple[np.ndarray, np.n
     return (bi[:, None] * k + oi.ravel()[None, :]).ravel(), (bj[:, None] * k + oj.ravel()[None, :]).ravel()
 
 
+def _cells_meeting(
+    part: Any, x0: float, y0: float, d: tuple[float, float], shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The grid cells whose closed square meets a polygon, and which of them it contains.
+
+    Only the cells of the polygon's bounding box (and one around it) are looked at, in chunks
+    of :data:`~mpcgraph_lib.cellgrid.RASTER_CHUNK_CELLS` with the polygon prepared: memory
+    stays bounded (a tree of every cell's square took about 470 bytes a cell) and the work is
+    in proportion to the polygon's extent.
+
+    Parameters
+    ----------
+    part : shapely Polygon
+        The polygon (m).
+    x0, y0 : float
+        Grid origin in m.
+    d : (2,) tuple of float
+        Cell sides in m.
+    shape : (2,) tuple of int
+        Grid size ``(nx, ny)``.
+
+    Returns
+    -------
+    touch : ndarray of int64
+        Flat ids ``i * ny + j`` of the cells meeting ``part``, ascending.
+    inside : ndarray of bool
+        For each of them, whether ``part`` contains the cell.
+    """
+    nx, ny = shape
+    shapely.prepare(part)
+    bx0, by0, bx1, by1 = part.bounds
+    i0, i1 = max(0, math.floor((bx0 - x0) / d[0]) - 1), min(nx, math.ceil((bx1 - x0) / d[0]) + 1)
+    j0, j1 = max(0, math.floor((by0 - y0) / d[1]) - 1), min(ny, math.ceil((by1 - y0) / d[1]) + 1)
+    touch, inside = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=bool)]
+    if i1 <= i0 or j1 <= j0:
+        return touch[0], inside[0]
+    rows = max(1, RASTER_CHUNK_CELLS // (j1 - j0))
+    jj_row = np.arange(j0, j1, dtype=np.int64)
+    for a in range(i0, i1, rows):
+        ii = np.repeat(np.arange(a, min(a + rows, i1), dtype=np.int64), len(jj_row))
+        jj = np.tile(jj_row, min(a + rows, i1) - a)
+        b = _boxes(x0, y0, d, ii, jj)
+        hit = shapely.intersects(part, b)
+        touch.append(ii[hit] * ny + jj[hit])
+        inside.append(shapely.contains(part, b[hit]))
+    return np.concatenate(touch), np.concatenate(inside)
+
+
 class _Water:
     """The sampling grid against the eroded water: which cells meet which part, at any refinement."""
 
@@ -166,12 +214,16 @@ class _Water:
         self.d = d
         self.obst = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
         shapely.prepare(self.obst)
-        nx, ny = blocked.shape
-        ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-        self.ii, self.jj = ii.ravel(), jj.ravel()
-        tree = shapely.STRtree(_boxes(self.x0, self.y0, d, self.ii, self.jj))
-        self.touch = [tree.query(p, predicate="intersects") for p in parts]  # flat base-cell ids per part
-        self.inside = [np.isin(t, tree.query(p, predicate="contains")) for t, p in zip(self.touch, parts)]
+        self.ny = blocked.shape[1]
+        self.touch, self.inside = [], []  # per part: flat base-cell ids (i * ny + j) meeting it; contained
+        for p in parts:
+            touch, inside = _cells_meeting(p, self.x0, self.y0, d, blocked.shape)
+            self.touch.append(touch)
+            self.inside.append(inside)
+
+    def ij(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cell indices ``(i, j)`` of flat base-cell ids."""
+        return np.divmod(flat, self.ny)
 
     def level(self, k: int) -> tuple[np.ndarray, list[np.ndarray]]:
         """Blocked cells and, per part, the cells meeting it, on the grid refined by k.
@@ -186,13 +238,13 @@ class _Water:
         look = np.zeros(nx * ny, dtype=bool)
         for touch, inside in zip(self.touch, self.inside):
             mask = np.zeros((nx * k, ny * k), dtype=bool)
-            fi, fj = _sub_cells(self.ii[touch[inside]], self.jj[touch[inside]], k)
+            fi, fj = _sub_cells(*self.ij(touch[inside]), k)
             mask[fi, fj] = True
             if k == 1:
-                mask[self.ii[touch], self.jj[touch]] = True
+                mask[self.ij(touch)] = True
             else:
                 mixed = touch[~inside]
-                fi, fj = _sub_cells(self.ii[mixed], self.jj[mixed], k)
+                fi, fj = _sub_cells(*self.ij(mixed), k)
                 hit = shapely.STRtree(_boxes(self.x0, self.y0, fd, fi, fj)).query(
                     self.parts[len(meets)], predicate="intersects"
                 )
@@ -201,7 +253,7 @@ class _Water:
             look[touch] = True
         if k > 1:
             cand = np.flatnonzero(look & self.blocked.ravel())
-            fi, fj = _sub_cells(self.ii[cand], self.jj[cand], k)
+            fi, fj = _sub_cells(*self.ij(cand), k)
             b = _boxes(self.x0, self.y0, fd, fi, fj)
             out = ~shapely.covered_by(b, self.m.workspace)
             if not self.obst.is_empty:
