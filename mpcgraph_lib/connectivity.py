@@ -38,7 +38,9 @@ from scipy import ndimage, sparse
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from .cellgrid import RASTER_CHUNK_CELLS, CellGrid, expand_along, grow_square, overlap_pairs
+from .errors import ConfigError
 from .maps import Map
+from .resources import memory_available
 
 __all__ = [
     "RepairNode",
@@ -48,12 +50,19 @@ __all__ = [
     "repair_steps",
     "narrowest_gap",
     "MAX_REPAIR_CELLS",
+    "REPAIR_BYTES_PER_CELL",
+    "check_repair_size",
 ]
 
 Cells = tuple[int, int, int, int]
 
 #: Largest grid (cells) the refinement may use; a finer one is not tried.
 MAX_REPAIR_CELLS = 16_000_000
+#: Memory the repair phase takes per cell of the grid it works on, in bytes: the refined
+#: blocked flags and each part's cell masks, node owners (8), the grid's summed-area table
+#: (26) and the breadth-first search's cell graph.  Measured (docs/reliability.md): about 100
+#: bytes a cell on a refined grid with bridges to build, 42 on one without.
+REPAIR_BYTES_PER_CELL = 110
 
 
 @dataclass(frozen=True)
@@ -272,8 +281,11 @@ class _Nodes:
         adj = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
         self.labels = connected_components(adj, directed=False)[1] if n else np.zeros(0, dtype=np.int64)
 
+        self._node_at: np.ndarray | None = None  # per cell: the last node covering it, -1: none
+
     def refine(self, factor: int) -> None:
         self.arr = self.arr * factor
+        self._node_at = None
 
     def add(self, c: Cells) -> None:
         a = self.arr
@@ -284,12 +296,22 @@ class _Nodes:
         self.labels[np.isin(self.labels, self.labels[ov])] = new
         self.arr = np.vstack([a, np.array(c, dtype=np.int64)[None, :]])
         self.labels = np.append(self.labels, new)
+        if self._node_at is not None:
+            self._node_at[c[0] : c[2], c[1] : c[3]] = len(self.arr) - 1
 
     def owner(self, shape: tuple[int, int]) -> np.ndarray:
-        own = np.full(shape, -1, dtype=np.int64)
-        for c, lab in zip(self.arr, self.labels):
-            own[c[0] : c[2], c[1] : c[3]] = lab
-        return own
+        """Per cell the component label of the nodes covering it (-1: none).
+
+        Nodes that share a cell overlap with positive area, so they have one label: the label
+        of the last node laid over a cell is the cell's.  Which node that is, is kept from call
+        to call (a new node is laid over it), so a call costs one array lookup, not a pass over
+        every node (the repair asks after every bridge).
+        """
+        if self._node_at is None or self._node_at.shape != tuple(shape):
+            self._node_at = np.full(shape, -1, dtype=np.int64)
+            for n, c in enumerate(self.arr):
+                self._node_at[c[0] : c[2], c[1] : c[3]] = n
+        return np.append(self.labels, -1)[self._node_at]
 
 
 def _bfs_path(adm: np.ndarray, sources: np.ndarray, targets: np.ndarray) -> list[tuple[int, int]] | None:
@@ -430,6 +452,7 @@ def repair_steps(
     unresolved = 0
     for k in levels:
         if k > 1:
+            check_repair_memory(nx * ny, k)
             fine_blocked, meets = water.level(k)
             nodes.refine(k // k_used)
             k_used = k
@@ -472,6 +495,73 @@ def repair_steps(
     )
 
 
+def _first_level(max_side: float, cell_size: tuple[float, float]) -> int:
+    """The first refinement: a bridge's two-cell domino must fit under ``max_side`` (m)."""
+    k0 = 1
+    while max_side * k0 < 2 * max(cell_size) * (1 - 1e-9):
+        k0 *= 2
+    return k0
+
+
+def check_repair_size(n_cells: int, cell_size: tuple[float, float], max_side: float) -> int:
+    """Refuse settings whose repair phase could not even start within its cell cap.
+
+    Parameters
+    ----------
+    n_cells : int
+        Cells of the sampling grid.
+    cell_size : (2,) tuple of float
+        Cell sides in m.
+    max_side : float
+        Longest node side in m.
+
+    Returns
+    -------
+    int
+        The first refinement factor of the repair (1 unless ``max_side`` is under two cells).
+
+    Raises
+    ------
+    ConfigError
+        ``max_side`` so much smaller than two cells that the first refined grid exceeds
+        :data:`MAX_REPAIR_CELLS` (it was allocated regardless: 77 GiB for ``max_side = 1e-6``).
+    """
+    k0 = _first_level(max_side, cell_size)
+    if k0 > 1 and k0 * k0 * n_cells > MAX_REPAIR_CELLS:
+        raise ConfigError(
+            f"max_side = {max_side!r} m is less than two grid cells ({2 * max(cell_size):.3g} m): the repair phase "
+            f"would refine the grid x{k0} to {k0 * k0 * n_cells:.3g} cells, more than its limit of {MAX_REPAIR_CELLS} "
+            f"(connectivity.MAX_REPAIR_CELLS); choose max_side >= {2 * max(cell_size):.3g} m"
+        )
+    return k0
+
+
+def check_repair_memory(n_cells: int, k: int) -> None:
+    """Refuse a repair level whose grid would not fit in the memory this process can still allocate.
+
+    Parameters
+    ----------
+    n_cells : int
+        Cells of the sampling grid.
+    k : int
+        Refinement factor of the level.
+
+    Raises
+    ------
+    ConfigError
+        ``n_cells k^2`` cells at :data:`REPAIR_BYTES_PER_CELL` exceed
+        :func:`~mpcgraph_lib.resources.memory_available`.
+    """
+    need = n_cells * k * k * REPAIR_BYTES_PER_CELL
+    room = memory_available()
+    if room is not None and need > room:
+        raise ConfigError(
+            f"the repair phase needs the grid refined x{k} ({n_cells * k * k} cells, about {need / 2**20:.0f} MiB), "
+            f"more than the {room / 2**20:.0f} MiB this process can still allocate (address-space limit or free "
+            "memory); build the graph without the repair phase (repair=False, --no-repair) or on a machine with more memory"
+        )
+
+
 def _refinement_levels(max_side: float, cell_size: tuple[float, float], margin: float, n_cells: int) -> list[int]:
     """Grid refinement factors the repair tries in turn (powers of two).
 
@@ -480,9 +570,7 @@ def _refinement_levels(max_side: float, cell_size: tuple[float, float], margin: 
     rasterisation's clearance) or the refined grid would exceed ``MAX_REPAIR_CELLS``.
     """
     k_need = math.sqrt(2.0) * max(cell_size) / max(margin, 1e-12)
-    k0 = 1
-    while max_side * k0 < 2 * max(cell_size) * (1 - 1e-9):
-        k0 *= 2
+    k0 = _first_level(max_side, cell_size)
     levels = [k0]
     while levels[-1] < k_need and (2 * levels[-1]) ** 2 * n_cells <= MAX_REPAIR_CELLS:
         levels.append(2 * levels[-1])

@@ -467,6 +467,55 @@ def check_grid_size(width: float, height: float, delta: float) -> tuple[int, int
     return nx, ny
 
 
+def check_graph_memory(
+    nx: int, ny: int, cell_size: tuple[float, float], max_side: float, repair: bool, delta: float
+) -> int:
+    """Estimate the memory of graph building (and of the repair phase's first grid), refuse beyond what is left.
+
+    Parameters
+    ----------
+    nx, ny : int
+        Cells of the sampling grid.
+    cell_size : (2,) tuple of float
+        Cell sides in m.
+    max_side : float
+        Longest node side in m.
+    repair : bool
+        Whether the repair phase runs.
+    delta : float
+        The expansion step in m (named in the message).
+
+    Returns
+    -------
+    int
+        The estimate in bytes: :data:`BYTES_PER_CELL` a cell, plus
+        :data:`~mpcgraph_lib.connectivity.REPAIR_BYTES_PER_CELL` a cell of the repair's first grid.
+
+    Raises
+    ------
+    ConfigError
+        A ``max_side`` the repair cannot start with
+        (:func:`~mpcgraph_lib.connectivity.check_repair_size`), or an estimate above
+        :func:`~mpcgraph_lib.resources.memory_available`.
+    """
+    from .connectivity import REPAIR_BYTES_PER_CELL, check_repair_size
+    from .resources import memory_available
+
+    n = nx * ny
+    need = n * BYTES_PER_CELL
+    if repair:
+        k0 = check_repair_size(n, cell_size, max_side)
+        need += n * k0 * k0 * REPAIR_BYTES_PER_CELL
+    room = memory_available()
+    if room is not None and need > room:
+        raise ConfigError(
+            f"delta = {delta!r} m gives {nx} x {ny} cells: building the graph{' and repairing it' if repair else ''} "
+            f"needs about {need / 2**20:.0f} MiB, more than the {room / 2**20:.0f} MiB this process can still "
+            "allocate (address-space limit or free memory); choose a coarser expansion step"
+        )
+    return need
+
+
 def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
     """The grid of a map for the settings, with the checks that sampling can ever stop."""
     xmin, ymin, xmax, ymax = m.bounds
@@ -475,6 +524,7 @@ def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
     nx, ny = check_grid_size(W, H, delta)
     dx, dy = W / nx, H / ny
     max_side = cfg.max_side if cfg.max_side is not None else cfg.max_side_frac * max(W, H)
+    check_graph_memory(nx, ny, (dx, dy), max_side, cfg.repair, delta)
     cg = CellGrid(rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))
     if cg.blocked.all():
         raise MapError(f"map {m.name!r}: no free cell at expansion step {delta:g} m (passages narrower than a cell?)")

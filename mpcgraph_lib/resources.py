@@ -13,7 +13,7 @@ import os
 import re
 from pathlib import Path
 
-__all__ = ["data_dir", "cache_dir", "sweep_stale_temporaries", "TEMPORARY_NAME"]
+__all__ = ["data_dir", "cache_dir", "sweep_stale_temporaries", "TEMPORARY_NAME", "memory_available"]
 
 #: Name of a temporary file of :func:`mpcgraph_lib.codegen.compile_source` in the cache:
 #: ``.<name>_<key>_<pid>_<ns>.c`` or ``.so`` (pid of the process that writes it).
@@ -35,6 +35,57 @@ def cache_dir() -> Path:
         _SWEPT.add(path)
         sweep_stale_temporaries(path)
     return path
+
+
+def _proc_kb(path: str, key: str) -> int | None:
+    """A ``key: N kB`` line of a /proc file, in kB (``None`` when absent)."""
+    try:
+        with open(path) as f:
+            for line in f:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def _cgroup_room() -> int | None:
+    """Bytes left under the cgroup (v2) memory limit, ``None`` without one."""
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit == "max":
+            return None
+        return int(limit) - int(Path("/sys/fs/cgroup/memory.current").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def memory_available() -> int | None:
+    """Bytes this process can still allocate, as far as the system tells.
+
+    The least of: the address-space limit (``RLIMIT_AS``, ``ulimit -v``) less the address
+    space the process already maps (``VmSize``), the system's available memory
+    (``MemAvailable``) and the room left under a cgroup memory limit.
+
+    Returns
+    -------
+    int or None
+        Bytes, or ``None`` when none of them is known (not Linux).
+    """
+    import resource
+
+    room = []
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    vm = _proc_kb("/proc/self/status", "VmSize")
+    if soft != resource.RLIM_INFINITY and vm is not None:
+        room.append(soft - 1024 * vm)
+    avail = _proc_kb("/proc/meminfo", "MemAvailable")
+    if avail is not None:
+        room.append(1024 * avail)
+    cg = _cgroup_room()
+    if cg is not None:
+        room.append(cg)
+    return max(0, min(room)) if room else None
 
 
 def _alive(pid: int) -> bool:

@@ -644,6 +644,7 @@ def _clipped_rings(lonlat: np.ndarray, clip: tuple[float, float, float, float]) 
 
 def _check_size(frame: LocalFrame, scale: float, defaults: dict[str, float]) -> None:
     """Refuse a workspace the map loader or graph building would refuse, before reading GSHHG."""
+    from .connectivity import check_repair_size
     from .graph import check_grid_size
     from .maps import MAX_COORD_M
 
@@ -661,8 +662,12 @@ def _check_size(frame: LocalFrame, scale: float, defaults: dict[str, float]) -> 
             "the coordinates the map loader accepts; choose a smaller scale",
             arguments=("scale",),
         )
-    if "delta" in defaults:
-        check_grid_size(w, h, defaults["delta"])
+    # the graph's own checks that do not depend on the machine: the grid's size, and a max_side
+    # the repair phase can start with (graph building's memory estimate is left to the machine
+    # that builds the graph)
+    delta = defaults.get("delta", 0.01 * max(w, h))
+    nx, ny = check_grid_size(w, h, delta)
+    check_repair_size(nx * ny, (w / nx, h / ny), defaults.get("max_side", 0.2 * max(w, h)))
 
 
 def check_loads(result: ShorelineMap) -> None:

@@ -368,3 +368,83 @@ def test_library_never_unpickles_or_executes_input():
         text = (Path(mpcgraph_lib.__file__).parent / f"{mod}.py").read_text(encoding="utf-8")
         # the file's bytes (read with a size bound) are parsed as JSON or TOML and nothing else
         assert ("json.loads(data)" if mod == "maps" else "tomllib.loads(data.decode(") in text
+
+
+# ---------------------------------------------------------------------------------------
+# memory of graph building and repair (issue 23)
+
+
+def test_graph_building_beyond_the_address_space_limit_is_refused_in_one_line(tmp_path):
+    """A 220 m square at delta = 0.05 m (19.4 M cells) under ``ulimit -v`` of 2 GiB: refused before
+    anything is allocated, naming delta; before, the process ran into the limit (glibc abort /
+    MemoryError traceback after minutes)."""
+    import resource
+    import subprocess
+    import sys
+    import time
+
+    doc = collection(feature("workspace", [ring(0, 0, 220, 220)]), name="sea", graph_defaults={"delta": 0.05})
+    path = write_json(tmp_path / "sea.geojson", doc)
+    out = tmp_path / "graph.json"
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, 2 * 2**30))
+
+    cmd = [sys.executable, "-m", "mpcgraph_lib.cli", "graph", "--map", str(path), "--out", str(out)]
+    t0 = time.monotonic()
+    proc = subprocess.run(cmd, preexec_fn=cap, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("mpcgraph graph: error: delta = 0.05 m gives 4400 x 4400 cells: building the graph")
+    assert proc.stderr.count("\n") == 1 and "MiB this process can still allocate" in proc.stderr
+    assert "choose a coarser expansion step" in proc.stderr
+    assert time.monotonic() - t0 < 30 and not out.exists()
+
+
+def test_a_refined_repair_grid_beyond_the_memory_left_is_refused_naming_the_repair(monkeypatch):
+    """The repair refines the grid of a diagonal channel; with little memory left that level is
+    refused in one line (it is checked before each refined grid is allocated)."""
+    import shapely
+
+    from mpcgraph_lib import connectivity, graph, resources
+    from mpcgraph_lib.errors import ConfigError
+
+    a, b = (7.0, 7.0), (33.0, 33.0)
+    water = shapely.union_all(
+        [
+            shapely.box(2, 2, 12, 12),
+            shapely.box(28, 28, 38, 38),
+            shapely.LineString([a, b]).buffer(1.5, cap_style="flat"),
+        ]
+    )
+    coords = shapely.geometry.mapping(shapely.geometry.polygon.orient(water, 1.0))["coordinates"]
+    doc = collection(
+        feature("workspace", [[list(p) for p in r] for r in coords]), graph_defaults={"delta": 2.0, "max_side": 8.0}
+    )
+    m = maps.map_from_geojson(doc)
+    cfg = graph.config_for_map(m, vessel_width=1.0)
+    assert graph.build_graph(m, cfg, 0, points=(a, b)).repair.level > 1  # it does refine
+    # room for the sampling grid and the repair's first grid, not for the refined one
+    n = int(round(36 / 2)) ** 2
+    room = n * (graph.BYTES_PER_CELL + connectivity.REPAIR_BYTES_PER_CELL) + 1
+    monkeypatch.setattr(connectivity, "memory_available", lambda: room)
+    monkeypatch.setattr(resources, "memory_available", lambda: room)
+    with pytest.raises(ConfigError, match=r"the repair phase needs the grid refined x2 \(1296 cells.*--no-repair"):
+        graph.build_graph(m, cfg, 0, points=(a, b))
+
+
+@pytest.mark.parametrize("command", ["graph", "map import"])
+def test_a_max_side_the_repair_cannot_start_with_is_refused_before_allocating(command, tmp_path, capsys):
+    """max_side = 1e-6 m on a 2.2 m grid: the repair's first grid was refined x2^22 and allocated
+    regardless (77 GiB, a traceback); now one line, from graph and from map import alike."""
+    if command == "graph":
+        doc = collection(
+            feature("workspace", [ring(0, 0, 220, 220)]), name="sea", graph_defaults={"delta": 2.2, "max_side": 1e-6}
+        )
+        path = write_json(tmp_path / "sea.geojson", doc)
+        argv = ["graph", "--map", str(path), "--out", str(tmp_path / "g.json")]
+    else:
+        pytest.importorskip("pyproj")
+        argv = ["map", "import", "--bbox", "-140.1,10.0,-140.0,10.1", "--max-side", "1e-6"]
+        argv += ["--out", str(tmp_path / "g.json")]
+    line = assert_user_error(capsys, run(argv), "max_side = 1e-06 m is less than two grid cells", "MAX_REPAIR_CELLS")
+    assert "choose max_side >= 4." in line and not (tmp_path / "g.json").exists()
