@@ -314,34 +314,45 @@ class _Nodes:
         return np.append(self.labels, -1)[self._node_at]
 
 
-def _bfs_path(adm: np.ndarray, sources: np.ndarray, targets: np.ndarray) -> list[tuple[int, int]] | None:
-    """Shortest 4-connected path of admissible cells from any source to the nearest target."""
-    idx = np.full(adm.shape, -1, dtype=np.int64)
-    ai, aj = np.nonzero(adm)
-    n = len(ai)
-    idx[ai, aj] = np.arange(n)
-    rows, cols = [], []
-    for a, b in ((idx[:-1, :], idx[1:, :]), (idx[:, :-1], idx[:, 1:])):
-        ok = (a >= 0) & (b >= 0)
-        rows.append(a[ok])
-        cols.append(b[ok])
-    src = idx[sources & adm]
-    rows.append(np.full(len(src), n))
-    cols.append(src)
-    r, c = np.concatenate(rows), np.concatenate(cols)
-    g = sparse.coo_matrix((np.ones(len(r)), (r, c)), shape=(n + 1, n + 1)).tocsr()
-    order, pred = breadth_first_order(g, n, directed=False, return_predecessors=True)
-    is_target = np.zeros(n + 1, dtype=bool)
-    is_target[idx[targets & adm]] = True
-    hit = order[is_target[order]]
-    if len(hit) == 0:
-        return None
-    path = []
-    v = int(hit[0])
-    while v != n:
-        path.append((int(ai[v]), int(aj[v])))
-        v = int(pred[v])
-    return path[::-1]
+class _PathSearch:
+    """Shortest 4-connected paths over the admissible cells of one part at one level.
+
+    The cell graph is built once; each search adds only its sources (the repair asks again
+    after every bridge, with the same admissible cells).
+    """
+
+    def __init__(self, adm: np.ndarray) -> None:
+        self.adm = adm
+        self.idx = np.full(adm.shape, -1, dtype=np.int64)
+        self.ai, self.aj = np.nonzero(adm)
+        self.n = len(self.ai)
+        self.idx[self.ai, self.aj] = np.arange(self.n)
+        rows, cols = [], []
+        for a, b in ((self.idx[:-1, :], self.idx[1:, :]), (self.idx[:, :-1], self.idx[:, 1:])):
+            ok = (a >= 0) & (b >= 0)
+            rows.append(a[ok])
+            cols.append(b[ok])
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+
+    def path(self, sources: np.ndarray, targets: np.ndarray) -> list[tuple[int, int]] | None:
+        """Shortest path of admissible cells from any source to the nearest target, or ``None``."""
+        n = self.n
+        src = self.idx[sources & self.adm]
+        r = np.concatenate([self.rows, np.full(len(src), n)])
+        c = np.concatenate([self.cols, src])
+        g = sparse.coo_matrix((np.ones(len(r)), (r, c)), shape=(n + 1, n + 1)).tocsr()
+        order, pred = breadth_first_order(g, n, directed=False, return_predecessors=True)
+        is_target = np.zeros(n + 1, dtype=bool)
+        is_target[self.idx[targets & self.adm]] = True
+        hit = order[is_target[order]]
+        if len(hit) == 0:
+            return None
+        path = []
+        v = int(hit[0])
+        while v != n:
+            path.append((int(self.ai[v]), int(self.aj[v])))
+            v = int(pred[v])
+        return path[::-1]
 
 
 def _grow(g: CellGrid, c: Cells, rng: np.random.Generator, max_cells: tuple[int, int]) -> Cells:
@@ -466,13 +477,14 @@ def repair_steps(
             adm = meets[pi] & ~fine_blocked
             inside = [p for p in pts if part.contains(shapely.Point(*p))]
             unresolved += yield from _cover(inside, nodes, grid, rng, max_cells, origin, d, k)
+            search = _PathSearch(adm)
             while True:
                 own = nodes.owner(shape)
-                labs, counts = np.unique(own[adm & (own >= 0)], return_counts=True)
-                if len(labs) <= 1:
+                counts = np.bincount(own[adm & (own >= 0)])  # cells of each component (label) in the part
+                if np.count_nonzero(counts) <= 1:
                     break
-                main = labs[np.argmax(counts)]
-                path = _bfs_path(adm, own == main, (own >= 0) & (own != main))
+                main = int(np.argmax(counts))  # the largest; ties to the smallest label
+                path = search.path(own == main, (own >= 0) & (own != main))
                 if path is None:
                     unresolved += 1
                     break
