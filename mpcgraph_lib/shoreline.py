@@ -580,9 +580,9 @@ def import_shoreline(
         raise ConfigError(f"graph_defaults: expected the keys delta and max_side, got {sorted(defaults)}")
     check_graph_defaults(defaults)  # the map loader's own ranges, in its words
     pyproj = _pyproj()
-    data, meta = gshhg_files()
     frame = LocalFrame.from_bbox(box_ll, centre)
     _check_size(frame, float(scale), defaults)
+    data, meta = gshhg_files()
     read_box = frame.read_bbox()
     rings = read_gshhg(data, meta, read_box)
 
