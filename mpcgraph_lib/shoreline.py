@@ -288,7 +288,7 @@ class LocalFrame:
         lon0, lon1, lat0, lat1 = float(lon.min()), float(lon.max()), float(np.min(lat)), float(np.max(lat))
         if lon0 < -180.0 or lon1 > 180.0:
             raise ConfigError(
-                f"bbox: the workspace reaches past the antimeridian (longitudes {lon0:.4f} .. {lon1:.4f}); "
+                f"bbox: the workspace reaches past the antimeridian (longitudes {lon0:.6f} .. {lon1:.6f}); "
                 "not supported, choose a box on one side of 180 degrees",
                 arguments=("bbox",),
             )

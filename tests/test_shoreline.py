@@ -236,7 +236,7 @@ def test_a_box_next_to_the_antimeridian_reads_only_its_side(tiny_gshhg):
 @needs_pyproj
 def test_a_box_whose_workspace_reaches_past_the_antimeridian_is_refused(tiny_gshhg, tmp_path, capsys):
     code = run(["map", "import", "--bbox", "179.5,-16.8,180,-16.7", "--out", str(tmp_path / "x.geojson")])
-    assert_user_error(capsys, code, "--bbox", "antimeridian", "180.0001")
+    assert_user_error(capsys, code, "--bbox", "antimeridian", "180.000069")
     assert _out_files(tmp_path) == []
 
 
