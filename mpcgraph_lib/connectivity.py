@@ -37,8 +37,10 @@ import shapely
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
-from .cellgrid import CellGrid, expand_along, grow_square, overlap_pairs
+from .cellgrid import RASTER_CHUNK_CELLS, CellGrid, expand_along, grow_square, overlap_pairs
+from .errors import ConfigError
 from .maps import Map
+from .resources import memory_available
 
 __all__ = [
     "RepairNode",
@@ -48,12 +50,19 @@ __all__ = [
     "repair_steps",
     "narrowest_gap",
     "MAX_REPAIR_CELLS",
+    "REPAIR_BYTES_PER_CELL",
+    "check_repair_size",
 ]
 
 Cells = tuple[int, int, int, int]
 
 #: Largest grid (cells) the refinement may use; a finer one is not tried.
 MAX_REPAIR_CELLS = 16_000_000
+#: Memory the repair phase takes per cell of the grid it works on, in bytes: the refined
+#: blocked flags and each part's cell masks, node owners (8), the grid's summed-area table
+#: (26) and the breadth-first search's cell graph.  Measured (docs/reliability.md): about 100
+#: bytes a cell on a refined grid with bridges to build, 42 on one without.
+REPAIR_BYTES_PER_CELL = 110
 
 
 @dataclass(frozen=True)
@@ -149,6 +158,54 @@ def _sub_cells(bi: np.ndarray, bj: np.ndarray, k: int) -> tuple[np.ndarray, np.n
     return (bi[:, None] * k + oi.ravel()[None, :]).ravel(), (bj[:, None] * k + oj.ravel()[None, :]).ravel()
 
 
+def _cells_meeting(
+    part: Any, x0: float, y0: float, d: tuple[float, float], shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The grid cells whose closed square meets a polygon, and which of them it contains.
+
+    Only the cells of the polygon's bounding box (and one around it) are looked at, in chunks
+    of :data:`~mpcgraph_lib.cellgrid.RASTER_CHUNK_CELLS` with the polygon prepared: memory
+    stays bounded (a tree of every cell's square took about 470 bytes a cell) and the work is
+    in proportion to the polygon's extent.
+
+    Parameters
+    ----------
+    part : shapely Polygon
+        The polygon (m).
+    x0, y0 : float
+        Grid origin in m.
+    d : (2,) tuple of float
+        Cell sides in m.
+    shape : (2,) tuple of int
+        Grid size ``(nx, ny)``.
+
+    Returns
+    -------
+    touch : ndarray of int64
+        Flat ids ``i * ny + j`` of the cells meeting ``part``, ascending.
+    inside : ndarray of bool
+        For each of them, whether ``part`` contains the cell.
+    """
+    nx, ny = shape
+    shapely.prepare(part)
+    bx0, by0, bx1, by1 = part.bounds
+    i0, i1 = max(0, math.floor((bx0 - x0) / d[0]) - 1), min(nx, math.ceil((bx1 - x0) / d[0]) + 1)
+    j0, j1 = max(0, math.floor((by0 - y0) / d[1]) - 1), min(ny, math.ceil((by1 - y0) / d[1]) + 1)
+    touch, inside = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=bool)]
+    if i1 <= i0 or j1 <= j0:
+        return touch[0], inside[0]
+    rows = max(1, RASTER_CHUNK_CELLS // (j1 - j0))
+    jj_row = np.arange(j0, j1, dtype=np.int64)
+    for a in range(i0, i1, rows):
+        ii = np.repeat(np.arange(a, min(a + rows, i1), dtype=np.int64), len(jj_row))
+        jj = np.tile(jj_row, min(a + rows, i1) - a)
+        b = _boxes(x0, y0, d, ii, jj)
+        hit = shapely.intersects(part, b)
+        touch.append(ii[hit] * ny + jj[hit])
+        inside.append(shapely.contains(part, b[hit]))
+    return np.concatenate(touch), np.concatenate(inside)
+
+
 class _Water:
     """The sampling grid against the eroded water: which cells meet which part, at any refinement."""
 
@@ -166,12 +223,16 @@ class _Water:
         self.d = d
         self.obst = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
         shapely.prepare(self.obst)
-        nx, ny = blocked.shape
-        ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-        self.ii, self.jj = ii.ravel(), jj.ravel()
-        tree = shapely.STRtree(_boxes(self.x0, self.y0, d, self.ii, self.jj))
-        self.touch = [tree.query(p, predicate="intersects") for p in parts]  # flat base-cell ids per part
-        self.inside = [np.isin(t, tree.query(p, predicate="contains")) for t, p in zip(self.touch, parts)]
+        self.ny = blocked.shape[1]
+        self.touch, self.inside = [], []  # per part: flat base-cell ids (i * ny + j) meeting it; contained
+        for p in parts:
+            touch, inside = _cells_meeting(p, self.x0, self.y0, d, blocked.shape)
+            self.touch.append(touch)
+            self.inside.append(inside)
+
+    def ij(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cell indices ``(i, j)`` of flat base-cell ids."""
+        return np.divmod(flat, self.ny)
 
     def level(self, k: int) -> tuple[np.ndarray, list[np.ndarray]]:
         """Blocked cells and, per part, the cells meeting it, on the grid refined by k.
@@ -186,13 +247,13 @@ class _Water:
         look = np.zeros(nx * ny, dtype=bool)
         for touch, inside in zip(self.touch, self.inside):
             mask = np.zeros((nx * k, ny * k), dtype=bool)
-            fi, fj = _sub_cells(self.ii[touch[inside]], self.jj[touch[inside]], k)
+            fi, fj = _sub_cells(*self.ij(touch[inside]), k)
             mask[fi, fj] = True
             if k == 1:
-                mask[self.ii[touch], self.jj[touch]] = True
+                mask[self.ij(touch)] = True
             else:
                 mixed = touch[~inside]
-                fi, fj = _sub_cells(self.ii[mixed], self.jj[mixed], k)
+                fi, fj = _sub_cells(*self.ij(mixed), k)
                 hit = shapely.STRtree(_boxes(self.x0, self.y0, fd, fi, fj)).query(
                     self.parts[len(meets)], predicate="intersects"
                 )
@@ -201,7 +262,7 @@ class _Water:
             look[touch] = True
         if k > 1:
             cand = np.flatnonzero(look & self.blocked.ravel())
-            fi, fj = _sub_cells(self.ii[cand], self.jj[cand], k)
+            fi, fj = _sub_cells(*self.ij(cand), k)
             b = _boxes(self.x0, self.y0, fd, fi, fj)
             out = ~shapely.covered_by(b, self.m.workspace)
             if not self.obst.is_empty:
@@ -220,8 +281,11 @@ class _Nodes:
         adj = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
         self.labels = connected_components(adj, directed=False)[1] if n else np.zeros(0, dtype=np.int64)
 
+        self._node_at: np.ndarray | None = None  # per cell: the last node covering it, -1: none
+
     def refine(self, factor: int) -> None:
         self.arr = self.arr * factor
+        self._node_at = None
 
     def add(self, c: Cells) -> None:
         a = self.arr
@@ -232,42 +296,63 @@ class _Nodes:
         self.labels[np.isin(self.labels, self.labels[ov])] = new
         self.arr = np.vstack([a, np.array(c, dtype=np.int64)[None, :]])
         self.labels = np.append(self.labels, new)
+        if self._node_at is not None:
+            self._node_at[c[0] : c[2], c[1] : c[3]] = len(self.arr) - 1
 
     def owner(self, shape: tuple[int, int]) -> np.ndarray:
-        own = np.full(shape, -1, dtype=np.int64)
-        for c, lab in zip(self.arr, self.labels):
-            own[c[0] : c[2], c[1] : c[3]] = lab
-        return own
+        """Per cell the component label of the nodes covering it (-1: none).
+
+        Nodes that share a cell overlap with positive area, so they have one label: the label
+        of the last node laid over a cell is the cell's.  Which node that is, is kept from call
+        to call (a new node is laid over it), so a call costs one array lookup, not a pass over
+        every node (the repair asks after every bridge).
+        """
+        if self._node_at is None or self._node_at.shape != tuple(shape):
+            self._node_at = np.full(shape, -1, dtype=np.int64)
+            for n, c in enumerate(self.arr):
+                self._node_at[c[0] : c[2], c[1] : c[3]] = n
+        return np.append(self.labels, -1)[self._node_at]
 
 
-def _bfs_path(adm: np.ndarray, sources: np.ndarray, targets: np.ndarray) -> list[tuple[int, int]] | None:
-    """Shortest 4-connected path of admissible cells from any source to the nearest target."""
-    idx = np.full(adm.shape, -1, dtype=np.int64)
-    ai, aj = np.nonzero(adm)
-    n = len(ai)
-    idx[ai, aj] = np.arange(n)
-    rows, cols = [], []
-    for a, b in ((idx[:-1, :], idx[1:, :]), (idx[:, :-1], idx[:, 1:])):
-        ok = (a >= 0) & (b >= 0)
-        rows.append(a[ok])
-        cols.append(b[ok])
-    src = idx[sources & adm]
-    rows.append(np.full(len(src), n))
-    cols.append(src)
-    r, c = np.concatenate(rows), np.concatenate(cols)
-    g = sparse.coo_matrix((np.ones(len(r)), (r, c)), shape=(n + 1, n + 1)).tocsr()
-    order, pred = breadth_first_order(g, n, directed=False, return_predecessors=True)
-    is_target = np.zeros(n + 1, dtype=bool)
-    is_target[idx[targets & adm]] = True
-    hit = order[is_target[order]]
-    if len(hit) == 0:
-        return None
-    path = []
-    v = int(hit[0])
-    while v != n:
-        path.append((int(ai[v]), int(aj[v])))
-        v = int(pred[v])
-    return path[::-1]
+class _PathSearch:
+    """Shortest 4-connected paths over the admissible cells of one part at one level.
+
+    The cell graph is built once; each search adds only its sources (the repair asks again
+    after every bridge, with the same admissible cells).
+    """
+
+    def __init__(self, adm: np.ndarray) -> None:
+        self.adm = adm
+        self.idx = np.full(adm.shape, -1, dtype=np.int64)
+        self.ai, self.aj = np.nonzero(adm)
+        self.n = len(self.ai)
+        self.idx[self.ai, self.aj] = np.arange(self.n)
+        rows, cols = [], []
+        for a, b in ((self.idx[:-1, :], self.idx[1:, :]), (self.idx[:, :-1], self.idx[:, 1:])):
+            ok = (a >= 0) & (b >= 0)
+            rows.append(a[ok])
+            cols.append(b[ok])
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+
+    def path(self, sources: np.ndarray, targets: np.ndarray) -> list[tuple[int, int]] | None:
+        """Shortest path of admissible cells from any source to the nearest target, or ``None``."""
+        n = self.n
+        src = self.idx[sources & self.adm]
+        r = np.concatenate([self.rows, np.full(len(src), n)])
+        c = np.concatenate([self.cols, src])
+        g = sparse.coo_matrix((np.ones(len(r)), (r, c)), shape=(n + 1, n + 1)).tocsr()
+        order, pred = breadth_first_order(g, n, directed=False, return_predecessors=True)
+        is_target = np.zeros(n + 1, dtype=bool)
+        is_target[self.idx[targets & self.adm]] = True
+        hit = order[is_target[order]]
+        if len(hit) == 0:
+            return None
+        path = []
+        v = int(hit[0])
+        while v != n:
+            path.append((int(self.ai[v]), int(self.aj[v])))
+            v = int(pred[v])
+        return path[::-1]
 
 
 def _grow(g: CellGrid, c: Cells, rng: np.random.Generator, max_cells: tuple[int, int]) -> Cells:
@@ -378,6 +463,7 @@ def repair_steps(
     unresolved = 0
     for k in levels:
         if k > 1:
+            check_repair_memory(nx * ny, k)
             fine_blocked, meets = water.level(k)
             nodes.refine(k // k_used)
             k_used = k
@@ -391,13 +477,14 @@ def repair_steps(
             adm = meets[pi] & ~fine_blocked
             inside = [p for p in pts if part.contains(shapely.Point(*p))]
             unresolved += yield from _cover(inside, nodes, grid, rng, max_cells, origin, d, k)
+            search = _PathSearch(adm)
             while True:
                 own = nodes.owner(shape)
-                labs, counts = np.unique(own[adm & (own >= 0)], return_counts=True)
-                if len(labs) <= 1:
+                counts = np.bincount(own[adm & (own >= 0)])  # cells of each component (label) in the part
+                if np.count_nonzero(counts) <= 1:
                     break
-                main = labs[np.argmax(counts)]
-                path = _bfs_path(adm, own == main, (own >= 0) & (own != main))
+                main = int(np.argmax(counts))  # the largest; ties to the smallest label
+                path = search.path(own == main, (own >= 0) & (own != main))
                 if path is None:
                     unresolved += 1
                     break
@@ -420,6 +507,73 @@ def repair_steps(
     )
 
 
+def _first_level(max_side: float, cell_size: tuple[float, float]) -> int:
+    """The first refinement: a bridge's two-cell domino must fit under ``max_side`` (m)."""
+    k0 = 1
+    while max_side * k0 < 2 * max(cell_size) * (1 - 1e-9):
+        k0 *= 2
+    return k0
+
+
+def check_repair_size(n_cells: int, cell_size: tuple[float, float], max_side: float) -> int:
+    """Refuse settings whose repair phase could not even start within its cell cap.
+
+    Parameters
+    ----------
+    n_cells : int
+        Cells of the sampling grid.
+    cell_size : (2,) tuple of float
+        Cell sides in m.
+    max_side : float
+        Longest node side in m.
+
+    Returns
+    -------
+    int
+        The first refinement factor of the repair (1 unless ``max_side`` is under two cells).
+
+    Raises
+    ------
+    ConfigError
+        ``max_side`` so much smaller than two cells that the first refined grid exceeds
+        :data:`MAX_REPAIR_CELLS` (it was allocated regardless: 77 GiB for ``max_side = 1e-6``).
+    """
+    k0 = _first_level(max_side, cell_size)
+    if k0 > 1 and k0 * k0 * n_cells > MAX_REPAIR_CELLS:
+        raise ConfigError(
+            f"max_side = {max_side!r} m is less than two grid cells ({2 * max(cell_size):.3g} m): the repair phase "
+            f"would refine the grid x{k0} to {k0 * k0 * n_cells:.3g} cells, more than its limit of {MAX_REPAIR_CELLS} "
+            f"(connectivity.MAX_REPAIR_CELLS); choose max_side >= {2 * max(cell_size):.3g} m"
+        )
+    return k0
+
+
+def check_repair_memory(n_cells: int, k: int) -> None:
+    """Refuse a repair level whose grid would not fit in the memory this process can still allocate.
+
+    Parameters
+    ----------
+    n_cells : int
+        Cells of the sampling grid.
+    k : int
+        Refinement factor of the level.
+
+    Raises
+    ------
+    ConfigError
+        ``n_cells k^2`` cells at :data:`REPAIR_BYTES_PER_CELL` exceed
+        :func:`~mpcgraph_lib.resources.memory_available`.
+    """
+    need = n_cells * k * k * REPAIR_BYTES_PER_CELL
+    room = memory_available()
+    if room is not None and need > room:
+        raise ConfigError(
+            f"the repair phase needs the grid refined x{k} ({n_cells * k * k} cells, about {need / 2**20:.0f} MiB), "
+            f"more than the {room / 2**20:.0f} MiB this process can still allocate (address-space limit or free "
+            "memory); build the graph without the repair phase (repair=False, --no-repair) or on a machine with more memory"
+        )
+
+
 def _refinement_levels(max_side: float, cell_size: tuple[float, float], margin: float, n_cells: int) -> list[int]:
     """Grid refinement factors the repair tries in turn (powers of two).
 
@@ -428,9 +582,7 @@ def _refinement_levels(max_side: float, cell_size: tuple[float, float], margin: 
     rasterisation's clearance) or the refined grid would exceed ``MAX_REPAIR_CELLS``.
     """
     k_need = math.sqrt(2.0) * max(cell_size) / max(margin, 1e-12)
-    k0 = 1
-    while max_side * k0 < 2 * max(cell_size) * (1 - 1e-9):
-        k0 *= 2
+    k0 = _first_level(max_side, cell_size)
     levels = [k0]
     while levels[-1] < k_need and (2 * levels[-1]) ** 2 * n_cells <= MAX_REPAIR_CELLS:
         levels.append(2 * levels[-1])
@@ -463,6 +615,59 @@ def _cover(
         nodes.add(c)
         yield RepairNode(len(nodes.arr) - 1, c, _rect(origin, d, c), k, "cover")
     return missed
+
+
+def _saddle(dist: np.ndarray, lo: float, hi: float, ca: tuple[int, int], cb: tuple[int, int]) -> tuple[int, int] | None:
+    """The cell where the water around ``ca`` first meets the water around ``cb`` as the level falls.
+
+    ``ca`` and ``cb`` lie in different 4-connected parts of ``dist >= hi`` and in one part of
+    ``dist >= lo``.  The cells with ``lo <= dist < hi`` are added in decreasing distance to
+    land (a union-find over the parts at ``hi`` and the added cells); the cell whose addition
+    joins the two parts is the narrowest place of the best path (a saddle of the distance
+    field).  Cells along the shore at the same distance elsewhere never join the two parts,
+    so they are never named (the rule before picked any of them: for a wall with one gap it
+    named the workspace's corner).
+
+    Parameters
+    ----------
+    dist : (nx, ny) ndarray
+        Distance to land of every raster cell, m.
+    lo, hi : float
+        Levels (m) at which ``ca`` and ``cb`` are, and are not, joined.
+    ca, cb : tuple of int
+        Raster cells of the two points.
+
+    Returns
+    -------
+    tuple of int or None
+        The saddle cell, or ``None`` if the cells in ``[lo, hi)`` do not join the points.
+    """
+    lab_hi, n_hi = ndimage.label(dist >= hi)
+    bi, bj = np.nonzero((dist >= lo) & (dist < hi))
+    order = np.argsort(-dist[bi, bj], kind="stable")
+    parent = np.arange(n_hi + 1 + len(bi))
+    added = np.zeros(dist.shape, dtype=np.int64)  # id of an added cell, 0: not added
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = int(parent[x])
+        return x
+
+    ra, rb = int(lab_hi[ca]), int(lab_hi[cb])
+    nx, ny = dist.shape
+    for k in order:
+        i, j = int(bi[k]), int(bj[k])
+        me = n_hi + 1 + int(k)
+        added[i, j] = me
+        for ni, nj in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+            if 0 <= ni < nx and 0 <= nj < ny:
+                other = int(lab_hi[ni, nj]) or int(added[ni, nj])
+                if other:
+                    parent[find(other)] = find(me)
+        if find(ra) == find(rb):
+            return i, j
+    return None
 
 
 @dataclass(frozen=True)
@@ -541,14 +746,9 @@ def narrowest_gap(
             lo = mid
         else:
             hi = mid
-    # the narrowest place: a cell of the region joined at ``lo`` that is gone at ``hi``, beside a's side
-    lab_lo = joined(lo)[1]
-    region = lab_lo == lab_lo[ca]
-    lab_hi = joined(hi)[1]
-    gone = region & (dist < hi)
-    if lab_hi[ca] > 0:
-        beside = gone & ndimage.binary_dilation(lab_hi == lab_hi[ca], structure=np.ones((3, 3), dtype=bool))
-        gone = beside if beside.any() else gone
-    cand = np.argwhere(gone) if gone.any() else np.argwhere(region)
-    i, j = cand[np.argmax(dist[cand[:, 0], cand[:, 1]])]
+    where = _saddle(dist, max(lo, 1e-12), hi, ca, cb)
+    if where is None:  # cannot happen: the cells in [lo, hi) join a and b, as joined(lo) says
+        i, j = ca
+    else:
+        i, j = where
     return Gap(2.0 * lo, (float(xs[i]), float(ys[j])))

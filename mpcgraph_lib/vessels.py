@@ -24,6 +24,7 @@ unit and its source.  A user adds a vessel by adding a file (see
 
 from __future__ import annotations
 
+import hashlib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -38,10 +39,12 @@ from .files import read_at_most
 from .resources import data_dir
 
 __all__ = [
+    "vessel_file_sha256",
     "Vessel",
     "Bounds",
     "STATE_NAMES",
     "MAX_VESSEL_BYTES",
+    "MAX_THRUSTERS",
     "load_vessel",
     "vessel_from_dict",
     "builtin_vessels",
@@ -59,6 +62,11 @@ STATE_NAMES = ("x", "y", "psi", "u", "v", "r")
 
 #: Vessel files larger than this are refused before parsing (bytes; the built-in ones are ~3 kB).
 MAX_VESSEL_BYTES = 1024 * 1024
+#: Most thrusters a vessel may have.  The NMPC's generated C code (its linearisation and the
+#: ``rti-riccati`` step) grows with the thruster count times the horizon: 10 000 thrusters
+#: validated in milliseconds and then kept gcc busy for minutes.  A 3-DOF surface vessel
+#: rarely has more than 8 (CyberShip II: 4).
+MAX_THRUSTERS = 16
 
 #: Numeric algebra for :func:`state_derivative` (numpy arrays, broadcasting over leading axes).
 NUMPY = SimpleNamespace(
@@ -506,6 +514,11 @@ def vessel_from_dict(doc: dict, src: str = "<vessel>") -> Vessel:
         raise VesselError(f"{src}: thrusters.T is not a numeric matrix: {t_entry.get('value')!r}") from None
     if T.ndim != 2 or T.shape[0] != 3 or T.shape[1] < 1:
         raise VesselError(f"{src}: thrusters.T must be 3 x m (rows X, Y, N), got shape {T.shape}")
+    if T.shape[1] > MAX_THRUSTERS:
+        raise VesselError(
+            f"{src}: thrusters.T has {T.shape[1]} columns (thrusters), more than the limit of {MAX_THRUSTERS} "
+            "(vessels.MAX_THRUSTERS: the NMPC's generated code grows with the thruster count)"
+        )
     if not np.all(np.isfinite(T)):
         raise VesselError(f"{src}: thrusters.T has non-finite entries")
     names = thr.get("names", [f"F{j + 1}" for j in range(T.shape[1])])
@@ -538,6 +551,31 @@ def vessel_from_dict(doc: dict, src: str = "<vessel>") -> Vessel:
     if np.any(np.diag(vessel.D_linear) < 0) or np.any(vessel.D_quadratic < 0):
         raise VesselError(f"{src}: damping must be dissipative (Fossen signs: X_u, Y_v, N_r, X_uu, Y_vv, N_rr <= 0)")
     return vessel
+
+
+def vessel_file_sha256(name_or_path: str | Path) -> str:
+    """SHA-256 of the bytes of a vessel file, built-in (by name) or given by path.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        As for :func:`load_vessel`.
+
+    Returns
+    -------
+    str
+        The hexadecimal digest of the file's content (what a study was run on).
+
+    Raises
+    ------
+    VesselError
+        Unknown name, a missing file, or one over :data:`MAX_VESSEL_BYTES`.
+    """
+    path = _resolve(name_or_path)
+    data = read_at_most(path, MAX_VESSEL_BYTES)
+    if data is None:
+        raise VesselError(f"{path}: vessel file is larger than the limit of {MAX_VESSEL_BYTES} bytes")
+    return hashlib.sha256(data).hexdigest()
 
 
 def load_vessel(name_or_path: str | Path) -> Vessel:
