@@ -657,6 +657,7 @@ def _run_missing(
     finally:
         source.close()  # stop the workers now, even when the error came from here
         app.close()
+        folder.remove_temporaries()  # a write a signal cut short (its rename never came)
     return time.perf_counter() - t0, info.get("workers", n_workers), notes
 
 

@@ -261,12 +261,22 @@ class StudyFolder:
         """Whether ``results.csv`` holds a row beyond its header."""
         return self.results.exists() and self.results.stat().st_size > len(",".join(COLUMNS)) + 1
 
+    def remove_temporaries(self) -> None:
+        """Remove the temporary files that an interrupted atomic write left in the study folder.
+
+        Their names are :func:`~mpcgraph_lib.files.write_bytes_atomic`'s (``.<name>.<random>.tmp``):
+        a signal can arrive inside :func:`tempfile.mkstemp`, after the file exists and before
+        the write's own clean-up is armed.  The study's lock makes this process the folder's only
+        writer, so every such file is its own.
+        """
+        for d in (self.out, self.trajectories):
+            _remove_temporaries(d)
+
     def remove_created(self) -> None:
         """Remove what this invocation created (nothing finished, so nothing of value is lost)."""
         for p in reversed(self.created):
             if p.is_dir():
-                for q in p.glob(".*.tmp"):
-                    q.unlink(missing_ok=True)
+                _remove_temporaries(p)
                 try:
                     p.rmdir()
                 except OSError:
@@ -362,3 +372,10 @@ class StudyFolder:
             Rows with the :data:`COLUMNS` as keys.
         """
         rewrite_results(self.results, rows)
+
+
+def _remove_temporaries(folder: Path) -> None:
+    """Unlink the ``.*.tmp`` files of atomic writes in ``folder`` (nothing when it does not exist)."""
+    if folder.is_dir():
+        for q in folder.glob(".*.tmp"):
+            q.unlink(missing_ok=True)

@@ -254,6 +254,21 @@ def test_extending_a_study_runs_only_the_new_seeds(fast_study, tmp_path):
     assert {n: (out / "trajectories" / n).stat().st_mtime_ns for n in stamps} == stamps
 
 
+def test_a_write_cut_short_leaves_no_temporary_file(fast_study, tmp_path):
+    """A signal inside an atomic write (between ``mkstemp`` and the rename) leaves its temporary
+    file; the study that resumes removes it (the folder's lock makes the study its only writer)
+    and ends with the reference result and no ``.tmp`` file in the folder."""
+    out = tmp_path / "cut"
+    cfg = StudyConfig(FAST, snr=1.0)
+    run_many(cfg, 3, out, workers=1, progress=False)
+    left = [out / "trajectories" / ".seed_000004.npy.x1y2z3.tmp", out / ".results.csv.q9w8e7.tmp"]
+    for p in left:
+        p.write_bytes(b"\x93NUMPY half a write")
+    run_many(cfg, RUNS, out, workers=1, progress=False)
+    assert_same_study(fast_study[0], out)
+    assert not list(out.rglob("*.tmp"))
+
+
 def test_resume_drops_torn_and_garbage_lines_and_keeps_finished_runs(fast_study, tmp_path):
     ref, _ = fast_study
     out = tmp_path / "torn"
