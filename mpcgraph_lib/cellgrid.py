@@ -15,9 +15,19 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from .errors import ConfigError
 from .maps import Map
 
-__all__ = ["CellGrid", "rasterise", "grow_square", "expand_along", "overlap_pairs", "BYTES_PER_CELL", "MAX_GRID_BYTES"]
+__all__ = [
+    "CellGrid",
+    "rasterise",
+    "grow_square",
+    "expand_along",
+    "overlap_pairs",
+    "check_grid_size",
+    "BYTES_PER_CELL",
+    "MAX_GRID_BYTES",
+]
 
 Cells = tuple[int, int, int, int]
 
@@ -241,3 +251,35 @@ def overlap_pairs(rects: np.ndarray) -> np.ndarray:
     jj = np.concatenate(out_j)
     pairs = np.column_stack([np.minimum(ii, jj), np.maximum(ii, jj)]).astype(np.int64)
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def check_grid_size(width: float, height: float, delta: float) -> tuple[int, int]:
+    """The sampling grid's size for a workspace and expansion step, refused beyond the memory limit.
+
+    Shared by graph building and ``mpcgraph map import`` (which refuses a ``delta`` that the
+    graph would refuse, before it writes the map).
+
+    Parameters
+    ----------
+    width, height : float
+        Workspace bounding box sides in m.
+    delta : float
+        Expansion step (grid cell side) in m.
+
+    Returns
+    -------
+    nx, ny : int
+        Cells along x and y.
+
+    Raises
+    ------
+    ConfigError
+        The grid would take more than :data:`MAX_GRID_BYTES` (at :data:`BYTES_PER_CELL`).
+    """
+    nx, ny = max(1, round(width / delta)), max(1, round(height / delta))
+    if nx * ny * BYTES_PER_CELL > MAX_GRID_BYTES:
+        raise ConfigError(
+            f"delta = {delta!r} m gives {nx} x {ny} cells, about {nx * ny * BYTES_PER_CELL / 2**20:.0f} MiB, "
+            f"more than the limit of {MAX_GRID_BYTES / 2**20:.0f} MiB; choose a coarser expansion step"
+        )
+    return nx, ny

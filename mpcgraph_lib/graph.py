@@ -36,7 +36,15 @@ from typing import Any
 
 import numpy as np
 
-from .cellgrid import BYTES_PER_CELL, MAX_GRID_BYTES, CellGrid, expand_along, grow_square, overlap_pairs, rasterise
+from .cellgrid import (
+    BYTES_PER_CELL,
+    CellGrid,
+    check_grid_size,
+    expand_along,
+    grow_square,
+    overlap_pairs,
+    rasterise,
+)
 from .connectivity import RepairNode, RepairStats, repair_steps
 from .errors import ConfigError, MapError
 from .graphconfig import (
@@ -433,38 +441,6 @@ class Stopped:
 
 
 GenerationStep = GridReady | Sample | SeedSquare | Expansion | Stopped | RepairNode | RepairStats
-
-
-def check_grid_size(width: float, height: float, delta: float) -> tuple[int, int]:
-    """The sampling grid's size for a workspace and expansion step, refused beyond the memory limit.
-
-    Shared by graph building and ``mpcgraph map import`` (which refuses a ``delta`` that the
-    graph would refuse, before it writes the map).
-
-    Parameters
-    ----------
-    width, height : float
-        Workspace bounding box sides in m.
-    delta : float
-        Expansion step (grid cell side) in m.
-
-    Returns
-    -------
-    nx, ny : int
-        Cells along x and y.
-
-    Raises
-    ------
-    ConfigError
-        The grid would take more than :data:`MAX_GRID_BYTES` (at :data:`BYTES_PER_CELL`).
-    """
-    nx, ny = max(1, round(width / delta)), max(1, round(height / delta))
-    if nx * ny * BYTES_PER_CELL > MAX_GRID_BYTES:
-        raise ConfigError(
-            f"delta = {delta!r} m gives {nx} x {ny} cells, about {nx * ny * BYTES_PER_CELL / 2**20:.0f} MiB, "
-            f"more than the limit of {MAX_GRID_BYTES / 2**20:.0f} MiB; choose a coarser expansion step"
-        )
-    return nx, ny
 
 
 def check_graph_memory(

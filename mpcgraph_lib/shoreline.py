@@ -652,8 +652,8 @@ def _clipped_rings(lonlat: np.ndarray, clip: tuple[float, float, float, float]) 
 
 def _check_size(frame: LocalFrame, scale: float, defaults: dict[str, float]) -> None:
     """Refuse a workspace the map loader or graph building would refuse, before reading GSHHG."""
+    from .cellgrid import check_grid_size
     from .connectivity import check_repair_size
-    from .graph import check_grid_size
     from .maps import MAX_COORD_M
 
     w, h = frame.width_m * scale, frame.height_m * scale

@@ -296,7 +296,7 @@ def test_map_import_refuses_the_graph_defaults_the_loader_refuses_in_its_words(
 
 
 def test_the_grid_limit_of_map_import_is_the_graphs():
-    from mpcgraph_lib.graph import MAX_GRID_BYTES, check_grid_size
+    from mpcgraph_lib.cellgrid import MAX_GRID_BYTES, check_grid_size
     from mpcgraph_lib.maps import map_from_geojson
 
     sea = {
