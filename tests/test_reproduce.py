@@ -195,8 +195,11 @@ _DRIVER = """
 import signal, sys
 from pathlib import Path
 from mpcgraph_lib import cli, reproduce
-# as started from a terminal (a shell starts background jobs with SIGINT ignored)
+# as started from a terminal, whatever the runner's dispositions (a shell starts background jobs
+# with SIGINT ignored; nohup ignores SIGHUP, which reproduce then keeps ignoring by design)
 signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.signal(signal.SIGHUP, signal.SIG_DFL)
+signal.signal(signal.SIGTERM, signal.SIG_DFL)
 notebook = Path(sys.argv[1])
 reproduce.notebook_paths = lambda studies=True: [notebook]
 sys.exit(cli.main(["reproduce"]))
