@@ -14,6 +14,7 @@ Topic modules (import them directly):
 ``mpc``        the per-rectangle NMPC solver (CasADi)
 ``hpipm``      the ``sqp-hpipm`` step in C (linearisation, SQP iterations, HPIPM's QP solver)
 ``codegen``    C code compiled once and cached
+``interrupts`` SIGTERM and SIGHUP handled as Ctrl-C (one line, exit 128 + signum)
 ``simulate``   the closed loop, noise, recovery, outcome
 ``study``      the analysis of a Monte Carlo study (notebooks 05, 07)
 ``scenarios``  the paper's two scenarios

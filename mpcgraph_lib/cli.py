@@ -13,14 +13,13 @@ import math
 import re
 import signal
 import sys
-import threading
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError, MpcGraphError
+from .interrupts import Interrupted, signals_interrupt
 
 __all__ = ["main", "build_parser"]
 
@@ -393,7 +392,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     try:
         return subprocess.call(cmd)
     except KeyboardInterrupt as exc:
-        if isinstance(exc, _Interrupted):  # SIGTERM / SIGHUP: reported as for every command
+        if isinstance(exc, Interrupted):  # SIGTERM / SIGHUP: reported as for every command
             raise
         return 0
 
@@ -588,42 +587,6 @@ def _join_negative_points(argv: list[str]) -> list[str]:
     return out
 
 
-class _Interrupted(KeyboardInterrupt):
-    """SIGTERM or SIGHUP during a command: handled as Ctrl-C (``finally`` clauses run, e.g. a
-    compilation's temporary files are removed), then one line and exit ``128 + signum``.
-
-    Parameters
-    ----------
-    signum : int
-        The signal's number.
-    """
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-@contextmanager
-def _signals_interrupt() -> Iterator[None]:
-    """SIGTERM and SIGHUP raise :class:`_Interrupted` in the main thread, unless ignored at the start
-    (``nohup``); ``montecarlo`` and ``reproduce`` install their own handlers within."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(signum: int, frame: Any) -> None:
-        raise _Interrupted(signum)
-
-    old = {
-        s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP) if signal.getsignal(s) is not signal.SIG_IGN
-    }
-    try:
-        yield
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``mpcgraph`` command line.
 
@@ -641,7 +604,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(_join_negative_points(list(sys.argv[1:] if argv is None else argv)))
     prog = f"mpcgraph {args.cmd}"
     try:
-        with _signals_interrupt():
+        with signals_interrupt():
             return int(args.func(args) or 0)
     except MpcGraphError as exc:
         print(f"{prog}: error: {_flag_wording(exc)}", file=sys.stderr)

@@ -14,6 +14,7 @@ command line words them as its flags (see :class:`mpcgraph_lib.errors.MpcGraphEr
 from __future__ import annotations
 
 import errno
+import hashlib
 import io
 import json
 import os
@@ -29,6 +30,7 @@ from .errors import ConfigError
 __all__ = [
     "to_jsonable",
     "read_at_most",
+    "file_sha256",
     "write_all",
     "write_bytes_atomic",
     "write_text_atomic",
@@ -202,6 +204,31 @@ def write_npy_atomic(path: str | Path, array: np.ndarray) -> Path:
     buf = io.BytesIO()
     np.save(buf, np.asarray(array), allow_pickle=False)
     return write_bytes_atomic(path, buf.getvalue())
+
+
+def file_sha256(path: str | Path, limit: int, error: type[Exception], kind: str) -> str:
+    """SHA-256 of a file's bytes, read with :func:`read_at_most` (what a study was run on).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    limit : int
+        Largest accepted size in bytes.
+    error : type
+        Exception raised, with one line naming the file, when it is larger.
+    kind : str
+        What the file is, for that line (``"map"``, ``"vessel"``).
+
+    Returns
+    -------
+    str
+        The hexadecimal digest.
+    """
+    data = read_at_most(path, limit)
+    if data is None:
+        raise error(f"{path}: {kind} file is larger than the limit of {limit} bytes")
+    return hashlib.sha256(data).hexdigest()
 
 
 def read_at_most(path: str | Path, limit: int) -> bytes | None:

@@ -15,7 +15,6 @@ in :attr:`Map.meta`.  Built-in maps live in ``data/maps/`` and are loaded by nam
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -28,7 +27,7 @@ from shapely.geometry import MultiPolygon, Polygon, box, shape
 from shapely.validation import explain_validity
 
 from .errors import MapError
-from .files import read_at_most
+from .files import file_sha256, read_at_most
 from .resources import data_dir
 
 __all__ = [
@@ -188,10 +187,7 @@ def map_file_sha256(name_or_path: str | Path) -> str:
         Unknown name, a missing file, or one over :data:`MAX_MAP_BYTES`.
     """
     path, _ = _resolve(name_or_path)
-    data = read_at_most(path, MAX_MAP_BYTES)
-    if data is None:
-        raise MapError(f"{path}: map file is larger than the limit of {MAX_MAP_BYTES} bytes")
-    return hashlib.sha256(data).hexdigest()
+    return file_sha256(path, MAX_MAP_BYTES, MapError, "map")
 
 
 def load_map(name_or_path: str | Path) -> Map:

@@ -26,13 +26,11 @@ import os
 import re
 import signal
 import sys
-import threading
 import time
 from collections import deque
 from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -41,6 +39,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
+from .interrupts import Interrupted, signals_interrupt
 from .scenarios import Scenario
 from .studyfolder import COLUMNS, ResultsAppender, StudyFolder, StudyLock, read_results
 
@@ -338,7 +337,7 @@ class _Progress:
 # stopping a study
 
 
-class StudyInterrupted(KeyboardInterrupt):
+class StudyInterrupted(Interrupted):
     """The study was stopped by a signal (SIGINT, SIGTERM or SIGHUP); finished runs are kept.
 
     Parameters
@@ -347,35 +346,11 @@ class StudyInterrupted(KeyboardInterrupt):
         The signal's number.
     """
 
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
 
-
-@contextmanager
-def _signals_stop_the_study() -> Generator[None, None, None]:
-    """SIGTERM and SIGHUP stop the study as Ctrl-C does (only in the main thread, where they arrive).
-
-    A signal the process was started ignoring stays ignored: under ``nohup`` (SIGHUP ignored) a
-    study outlives the terminal it was started from, as the user asked.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(signum: int, frame: Any) -> None:
-        raise StudyInterrupted(signum)
-
-    old = {
-        sig: signal.signal(sig, stop)
-        for sig in (signal.SIGTERM, signal.SIGHUP)
-        if signal.getsignal(sig) is not signal.SIG_IGN
-    }
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+def _signals_stop_the_study() -> Any:
+    """SIGTERM and SIGHUP stop the study as Ctrl-C does (:func:`~mpcgraph_lib.interrupts.signals_interrupt`:
+    a signal ignored at the start, as under ``nohup``, stays ignored)."""
+    return signals_interrupt(StudyInterrupted)
 
 
 def _check_settings(cfg: StudyConfig, runs: int, workers: int | None) -> range:

@@ -19,13 +19,13 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Generator
-from contextlib import asynccontextmanager, contextmanager
+from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .interrupts import STOP_SIGNALS, Interrupted, signals_interrupt
 
 __all__ = [
     "NotebookSettings",
@@ -37,13 +37,11 @@ __all__ = [
     "NotebooksInterrupted",
 ]
 
-#: Signals that stop :func:`run_notebooks` cleanly (unless ignored when it starts, as under ``nohup``).
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: Seconds the kernel gets to end an interrupted cell before it is shut down.
 INTERRUPT_GRACE_S = 10.0
 
 
-class NotebooksInterrupted(KeyboardInterrupt):
+class NotebooksInterrupted(Interrupted):
     """:func:`run_notebooks` stopped by a signal; the notebook that was running is left as it was.
 
     Parameters
@@ -51,25 +49,6 @@ class NotebooksInterrupted(KeyboardInterrupt):
     signum : int
         The signal (``signal.SIGINT``, ``SIGTERM`` or ``SIGHUP``).
     """
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-@contextmanager
-def _signals_interrupt(watched: tuple[int, ...]) -> Generator[None, None, None]:
-    """Outside the kernel's event loop, the ``watched`` signals raise :class:`NotebooksInterrupted`."""
-
-    def stop(signum: int, frame: Any) -> None:
-        raise NotebooksInterrupted(signum)
-
-    previous = {s: signal.signal(s, stop) for s in watched}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 #: Notebooks that go beyond the paper with thousands of extra missions in full mode (robustness
@@ -276,7 +255,7 @@ def run_notebooks(
     watched = tuple(s for s in STOP_SIGNALS if signal.getsignal(s) is not signal.SIG_IGN)
     for path in paths:
         t0 = time.perf_counter()
-        with _signals_interrupt(watched):
+        with signals_interrupt(NotebooksInterrupted, watched):
             nb = nbformat.read(path, as_version=4)
             client = _streaming_client(nb, path, timeout, stream or sys.stderr, watched)
             try:

@@ -24,7 +24,6 @@ unit and its source.  A user adds a vessel by adding a file (see
 
 from __future__ import annotations
 
-import hashlib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -35,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from .errors import VesselError
-from .files import read_at_most
+from .files import file_sha256, read_at_most
 from .resources import data_dir
 
 __all__ = [
@@ -572,10 +571,7 @@ def vessel_file_sha256(name_or_path: str | Path) -> str:
         Unknown name, a missing file, or one over :data:`MAX_VESSEL_BYTES`.
     """
     path = _resolve(name_or_path)
-    data = read_at_most(path, MAX_VESSEL_BYTES)
-    if data is None:
-        raise VesselError(f"{path}: vessel file is larger than the limit of {MAX_VESSEL_BYTES} bytes")
-    return hashlib.sha256(data).hexdigest()
+    return file_sha256(path, MAX_VESSEL_BYTES, VesselError, "vessel")
 
 
 def load_vessel(name_or_path: str | Path) -> Vessel:

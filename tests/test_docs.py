@@ -27,6 +27,7 @@ PUBLIC_MODULES = [
     "mpc",
     "codegen",
     "hpipm",
+    "interrupts",
     "study",
     "simulate",
     "noise",

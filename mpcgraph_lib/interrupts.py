@@ -1,0 +1,73 @@
+"""Signals handled as Ctrl-C: SIGTERM and SIGHUP raise a :class:`KeyboardInterrupt` that names them.
+
+Every command ends on such an interrupt with one line and exit code ``128 + signum``, after its
+``finally`` clauses ran (a compilation's temporary files removed, a study's finished rows kept, a
+notebook left as it was).  A signal the process was started ignoring stays ignored: under
+``nohup`` (SIGHUP ignored) a long study outlives the terminal it was started from, as the user
+asked.  The command line (:mod:`~mpcgraph_lib.cli`), the Monte Carlo studies
+(:mod:`~mpcgraph_lib.montecarlo`) and the notebook runner (:mod:`~mpcgraph_lib.reproduce`) use this
+one mechanism, each with its own subclass of :class:`Interrupted`.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+__all__ = ["Interrupted", "signals_interrupt", "STOP_SIGNALS"]
+
+#: The signals that stop a command: Ctrl-C, a kill, a closed terminal.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A command stopped by a signal.
+
+    Parameters
+    ----------
+    signum : int
+        The signal's number (``signal.SIGINT``, ``SIGTERM`` or ``SIGHUP``).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def signals_interrupt(
+    raises: type[Interrupted] = Interrupted, signals: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP)
+) -> Iterator[None]:
+    """Within the block, each of ``signals`` raises ``raises(signum)`` in the main thread.
+
+    Signals the process ignores at the start stay ignored; the previous handlers come back at
+    the end.  In another thread (where signals never arrive) the block runs unchanged.
+
+    Parameters
+    ----------
+    raises : type, optional
+        The :class:`Interrupted` subclass raised.
+    signals : tuple of int, optional
+        The signals handled (default SIGTERM and SIGHUP; SIGINT already raises
+        :class:`KeyboardInterrupt`).
+
+    Yields
+    ------
+    None
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame: Any) -> None:
+        raise raises(signum)
+
+    old = {s: signal.signal(s, stop) for s in signals if signal.getsignal(s) is not signal.SIG_IGN}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
