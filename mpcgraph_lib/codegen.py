@@ -68,9 +68,9 @@ def compile_source(name: str, src: str, flags: tuple[str, ...] = ("-O1",), libs:
     tag = f"{os.getpid()}_{time.monotonic_ns()}"
     c_file = cache / f".{name}_{key}_{tag}.c"
     tmp_so = cache / f".{name}_{key}_{tag}.so"
-    c_file.write_text(src)
     include = os.path.join(os.path.dirname(ca.__file__), "include")
-    try:
+    try:  # the source is written inside: a signal during the write still removes it
+        c_file.write_text(src)
         cmd = [cc, "-fPIC", "-shared", *flags, f"-I{include}", str(c_file), "-o", str(tmp_so), *libs, "-lm"]
         subprocess.run(cmd, check=True, capture_output=True)
         os.replace(tmp_so, so)
