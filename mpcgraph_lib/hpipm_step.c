@@ -157,7 +157,7 @@ void *mpc_create(const double *settings) {
     d_ocp_qp_set_idxbx(k, idxbx, &c->qp);
     d_ocp_qp_set_lbx_mask(k, ones, &c->qp);
     d_ocp_qp_set_ubx_mask(k, ones, &c->qp);
-    int nsk = NB + (k == NS ? NT : 0), off = k < NS ? NF : 0;
+    int off = k < NS ? NF : 0;
     for (int i = 0; i < NB; ++i) idxs[i] = off + i;
     if (k == NS && NT) idxs[NB] = NB; /* the general row follows the NB state bounds */
     d_ocp_qp_set_idxs(k, idxs, &c->qp);
@@ -169,7 +169,6 @@ void *mpc_create(const double *settings) {
     d_ocp_qp_set_lus(k, zeros, &c->qp);
     d_ocp_qp_set_lls_mask(k, ones, &c->qp);
     d_ocp_qp_set_lus_mask(k, ones, &c->qp);
-    (void)nsk;
   }
   if (NT) { /* the terminal row h + C dx <= s: no lower bound */
     d_ocp_qp_set_lg(NS, zeros, &c->qp);
@@ -278,7 +277,7 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
   else d_ocp_qp_sol_set_zero(&c->sol);
   while (it < max_it) {
     set_qp(c, p);
-    int a = 0, st = 0, n = 0;
+    int st = 0, n = 0;
     if (c->warm && c->solved) { /* the primal step starts at 0 (the iterate), the duals where the last QP ended */
       double z[NXS + NF] = {0};
       for (int k = 0; k <= NS; ++k) {
@@ -286,16 +285,14 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
         if (k > 0) d_ocp_qp_sol_set_x(k, z, &c->sol);
       }
     }
-    struct d_ocp_qp_ipm_arg *arg0 = &c->arg[0];
-    int ws0 = c->warm && !c->solved ? 0 : c->warm;
-    d_ocp_qp_ipm_arg_set_warm_start(&ws0, arg0);
+    int ws0 = c->warm && c->solved ? c->warm : 0; /* cold until a QP of this call or the caller's state */
+    d_ocp_qp_ipm_arg_set_warm_start(&ws0, &c->arg[0]);
     d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg[0], &c->ws[0]);
     d_ocp_qp_ipm_get_status(&c->ws[0], &st);
     d_ocp_qp_ipm_get_iter(&c->ws[0], &n);
     ipm += n;
     ipm_max = n > ipm_max ? n : ipm_max;
     if (st != 0) { /* not solved to tolerance: once more in HPIPM's robust mode */
-      a = 1;
       ++robust;
       d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg[1], &c->ws[1]);
       d_ocp_qp_ipm_get_status(&c->ws[1], &st);
@@ -303,7 +300,6 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
       ipm += n;
       ipm_max = n > ipm_max ? n : ipm_max;
     }
-    (void)a;
     c->solved = st == 0;
     if (st != 0) { status = st; break; }
     double full = direction(c, p), alpha = 1.0;
