@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import re
+import shlex
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -20,6 +21,7 @@ from typing import Any
 
 from .errors import ConfigError, MpcGraphError
 from .interrupts import Interrupted, signals_interrupt
+from .studyfolder import RECORD_MODES
 
 __all__ = ["main", "build_parser"]
 
@@ -365,6 +367,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         progress=not args.quiet,
         force=args.force,
+        record=args.record,
     )
     lo, hi = s["wilson95"]
     print(
@@ -372,7 +375,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         f"95 % Wilson interval {100 * lo:.1f}-{100 * hi:.1f} %); failures {s['reasons']}; "
         f"{s['wall_s']:.0f} s on {s['workers']} worker(s)"
     )
-    print(f"wrote {args.out}/results.csv and summary.json")
+    wrote = ["results.csv", "summary.json"] + ([] if args.record == "none" else ["study.rrd"])
+    wrote += ["runs/SEED.rrd"] if (Path(args.out) / "runs").is_dir() else []
+    print(f"wrote {args.out}/{', '.join(wrote)}")
+    if args.record != "none":
+        print(f"watch it: mpcgraph view {shlex.quote(str(args.out))} [--run SEED]")
     return 0
 
 
@@ -381,11 +388,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     from .recording import view_command
 
-    p = Path(args.file)
-    if not p.is_file():
-        raise ConfigError(f"recording not found: {args.file!r}")
-    if p.suffix != ".rrd":
-        raise ConfigError(f"expected a .rrd recording, got {args.file!r}")
+    p = _recording_to_view(args.file, args.run)
     cmd = view_command(p, web=True if args.web else None, port=args.port)
     if "--serve-web" in cmd:
         print(f"no display: serving the web viewer on http://127.0.0.1:{args.port} only (Ctrl-C stops it)", flush=True)
@@ -395,6 +398,30 @@ def _cmd_view(args: argparse.Namespace) -> int:
         if isinstance(exc, Interrupted):  # SIGTERM / SIGHUP: reported as for every command
             raise
         return 0
+
+
+def _recording_to_view(file: str, run: int | None) -> Path:
+    """The ``.rrd`` that ``view FILE`` or ``view STUDY_DIR [--run SEED]`` opens, or a one-line error."""
+    from .studyfolder import StudyFolder
+
+    p = Path(file)
+    if p.is_dir():
+        folder = StudyFolder(p, False)
+        if not folder.study.is_file():
+            raise ConfigError(f"not a .rrd recording nor a study folder (no study.json): {file!r}")
+        q = folder.recording if run is None else folder.run_recording(run)
+        if not q.is_file():
+            what = "study.rrd" if run is None else f"recording of run {run} (runs/{run}.rrd)"
+            how = "failures or all" if run is None else "all (failures records only the runs that miss the goal)"
+            raise ConfigError(f"study {file!r} has no {what}: run the study with --record {how}")
+        return q
+    if run is not None:
+        raise ConfigError(f"--run needs a study folder, got the file {file!r}")
+    if not p.is_file():
+        raise ConfigError(f"recording not found: {file!r}")
+    if p.suffix != ".rrd":
+        raise ConfigError(f"expected a .rrd recording, got {file!r}")
+    return p
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -536,11 +563,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, help="output folder; a stopped study there is resumed")
     sp.add_argument("--force", action="store_true", help="discard a study with other settings in --out")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument(
+        "--record",
+        choices=RECORD_MODES,
+        default="failures",
+        help="Rerun recordings: study.rrd and runs/SEED.rrd of every failed run (failures, the default), "
+        "of every run (all), also study.rrd at every sample (full), or nothing (none)",
+    )
     _control_options(sp)
     sp.set_defaults(func=_cmd_montecarlo)
 
-    sp = sub.add_parser("view", help="open a .rrd recording in the Rerun viewer")
-    sp.add_argument("file", help="the .rrd file")
+    sp = sub.add_parser("view", help="open a .rrd recording, or a study's, in the Rerun viewer")
+    sp.add_argument("file", help="the .rrd file, or a study folder (its study.rrd)")
+    sp.add_argument("--run", type=_seed, default=None, help="with a study folder: that run's recording (runs/SEED.rrd)")
     sp.add_argument("--web", action="store_true", help="serve the web viewer (127.0.0.1 only) instead of a window")
     sp.add_argument("--port", type=_port, default=9090, help="web viewer port (default 9090)")
     sp.set_defaults(func=_cmd_view)

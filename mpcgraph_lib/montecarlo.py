@@ -14,6 +14,13 @@ rate with its 95 % Wilson interval, failure reasons, wall time, workers) is writ
 atomically.  The decimated path of every run is kept in ``trajectories/seed_NNNNNN.npy``
 (positions in m) for the trajectory figures.  The folder's files, the lock and the resume
 are :mod:`~mpcgraph_lib.studyfolder`'s.
+
+Recordings (``record``, ``mpcgraph montecarlo --record``): ``study.rrd`` holds every run of the
+study (map, graph and route once; each run's path at 2 Hz of ``sim_time``, coloured by
+outcome, with its recoveries and where it failed; the study's plots), rebuilt from the folder
+whenever the study ends or is stopped; ``runs/<seed>.rrd`` is the full recording of a run (what
+``mpcgraph run`` writes for that scenario, SNR and seed), made by the worker that ran it and
+written by this process.  A resumed study records the finished runs that lack their recording.
 """
 
 from __future__ import annotations
@@ -38,10 +45,10 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
+from .files import prepare_out_dir, write_bytes_atomic, write_json_atomic, write_npy_atomic
 from .interrupts import Interrupted, signals_interrupt
 from .scenarios import Scenario
-from .studyfolder import COLUMNS, ResultsAppender, StudyFolder, StudyLock, read_results
+from .studyfolder import COLUMNS, RECORD_MODES, ResultsAppender, StudyFolder, StudyLock, read_results
 
 __all__ = [
     "COLUMNS",
@@ -56,9 +63,12 @@ __all__ = [
     "rate_text",
     "read_results",
     "run_one_seed",
+    "write_study_recording",
+    "RECORD_MODES",
+    "path_times",
 ]
 
-#: Keep every k-th position of a run's path in ``trajectories/``.
+#: Keep every k-th position of a run's path in ``trajectories/`` (every one with ``record="full"``).
 TRAJECTORY_STRIDE = 5
 
 #: Most runs in one study: the finished rows are held in memory (about 1 kB each) and every
@@ -245,7 +255,7 @@ def rate_text(successes: int, n: int) -> str:
 
 
 def run_one_seed(
-    scenario: Scenario, seed: int, snr: float, snr_db: bool = False, method: str = "mpc-graph"
+    scenario: Scenario, seed: int, snr: float, snr_db: bool = False, method: str = "mpc-graph", record: str = "none"
 ) -> dict[str, Any]:
     """Simulate one noisy run; the mission (and the baseline's plan) is built once per process and reused.
 
@@ -260,12 +270,18 @@ def run_one_seed(
         Read ``snr`` in dB.
     method : str, optional
         ``"mpc-graph"`` or ``"trajectory"``; for the baseline, ``recoveries`` counts re-plans.
+    record : str, optional
+        One of :data:`RECORD_MODES`: whether this run's full recording is made (``"failures"``:
+        when it misses the goal).
 
     Returns
     -------
     dict
-        The ``results.csv`` row (keys :data:`COLUMNS`) and ``"path"``: the decimated positions
-        (k, 2) in m as a float32 array.
+        The ``results.csv`` row (keys :data:`COLUMNS`); ``"path"``: the positions (k, 2) in m as
+        a float32 array, every :data:`TRAJECTORY_STRIDE`-th sample (every one with
+        ``record="full"``) and the last; ``"recovery_xy"``: (n, 3) float32 rows ``[t, x, y]`` (s,
+        m) where the run continued from another node (the baseline: re-planned); and, for a
+        recorded run, ``"rrd"``: the bytes of its ``.rrd`` (:func:`~mpcgraph_lib.recording.run_rrd_bytes`).
     """
     from .noise import ActuatorNoise
     from .simulate import prepare
@@ -281,9 +297,22 @@ def run_one_seed(
         if baseline is None:
             baseline = _BASELINES[key] = prepare_baseline(mission)
     noise = ActuatorNoise.for_scenario(scenario, snr, snr_db)
-    run, _ = run_method(mission, method, baseline, seed=seed, noise=noise, record_predictions=False)
-    path = np.vstack([run.X[::TRAJECTORY_STRIDE, :2], run.X[-1:, :2]]).astype(np.float32)
-    return {
+    record = check_record(record)
+    run, ctl = run_method(mission, method, baseline, seed=seed, noise=noise, record_predictions=record != "none")
+    stride = 1 if record == "full" else TRAJECTORY_STRIDE
+    path = np.vstack([run.X[::stride, :2], run.X[-1:, :2]]).astype(np.float32)
+    dt = scenario.mpc.dt
+    if ctl is None:
+        at = run.recovery_steps
+    else:
+        at = np.array([min(int(round(t / dt)), run.steps) for t, _ in ctl.plans[1:]], dtype=np.int64)
+    recovery_xy = np.column_stack([at * dt, run.X[at, :2]]).astype(np.float32).reshape(-1, 3)
+    extra: dict[str, Any] = {"path": path, "recovery_xy": recovery_xy}
+    if record in ("all", "full") or (record == "failures" and not run.success):
+        from .recording import run_rrd_bytes
+
+        extra["rrd"] = run_rrd_bytes(run, mission, plans=None if ctl is None else ctl.plans)
+    return extra | {
         "seed": int(seed),
         "success": int(run.success),
         "reason": run.reason,
@@ -296,8 +325,46 @@ def run_one_seed(
         "slack_steps": int(np.sum(run.slack > 1e-6)),
         "max_abs_applied_N": round(float(np.max(np.abs(run.F_applied))) if run.steps else 0.0, 6),
         "effort_N2s": round(float(scenario.mpc.dt * np.sum(run.F_cmd**2)), 6),
-        "path": path,
     }
+
+
+def check_record(record: Any) -> str:
+    """``record`` if it is one of :data:`RECORD_MODES`, else a one-line :class:`ConfigError`.
+
+    Parameters
+    ----------
+    record : Any
+
+    Returns
+    -------
+    str
+    """
+    if not isinstance(record, str) or record not in RECORD_MODES:
+        raise ConfigError(f"record must be one of {', '.join(RECORD_MODES)}, got {record!r}", arguments=("record",))
+    return record
+
+
+def path_times(n_points: int, steps: int, dt: float) -> np.ndarray:
+    """The times of the points of a path of ``trajectories/`` (its last point is where the run ended).
+
+    Parameters
+    ----------
+    n_points : int
+        Points of the path.
+    steps : int
+        Control steps of the run.
+    dt : float
+        Sample time in s.
+
+    Returns
+    -------
+    (n_points,) ndarray
+        Times in s.
+    """
+    stride = 1 if n_points == steps + 2 else TRAJECTORY_STRIDE
+    t = np.minimum(np.arange(n_points) * stride, steps) * dt
+    t[-1] = steps * dt
+    return t
 
 
 # ---------------------------------------------------------------------------------------
@@ -397,7 +464,7 @@ def _stop_workers(pool: Any) -> None:
 
 
 def _local_results(
-    todo: Iterator[int], cfg: StudyConfig, workers: int, on_restart: Callable[[str], None]
+    todo: Iterator[int], cfg: StudyConfig, workers: int, on_restart: Callable[[str], None], record: str = "none"
 ) -> Generator[dict[str, Any], None, None]:
     """Yield result rows from a local process pool; a pool broken by a dead worker is restarted.
 
@@ -422,7 +489,7 @@ def _local_results(
         try:
             while True:
                 while len(futs) < limit and (s := next_seed()) is not None:
-                    futs[pool.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db, cfg.method)] = s
+                    futs[pool.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db, cfg.method, record)] = s
                 if not futs:
                     return
                 done, _ = wait(futs, return_when=FIRST_COMPLETED)
@@ -460,7 +527,7 @@ def _dask_client(address: str) -> Any:
 
 
 def _dask_results(
-    todo: Iterator[int], cfg: StudyConfig, client: Any, info: dict[str, Any] | None = None
+    todo: Iterator[int], cfg: StudyConfig, client: Any, info: dict[str, Any] | None = None, record: str = "none"
 ) -> Generator[dict[str, Any], None, None]:
     """Yield result rows computed on an existing Dask cluster (lost workers' tasks are retried).
 
@@ -485,7 +552,8 @@ def _dask_results(
                 cfg.snr,
                 cfg.snr_db,
                 cfg.method,
-                key=f"mpcgraph-{cfg.scenario.name}-{digest}-{s}",
+                record,
+                key=f"mpcgraph-{cfg.scenario.name}-{digest}-{record}-{s}",
                 pure=False,
                 retries=3,
             )
@@ -512,8 +580,9 @@ def run_many(
     scheduler: str | None = None,
     progress: bool = True,
     force: bool = False,
+    record: str = "failures",
 ) -> dict[str, Any]:
-    """Run (or resume) a Monte Carlo study and write ``results.csv`` and ``summary.json``.
+    """Run (or resume) a Monte Carlo study and write ``results.csv``, ``summary.json`` and its recordings.
 
     The study holds an exclusive lock on ``out`` for its whole life: a second study into the
     same folder is refused, naming the running one's pid.  SIGTERM and SIGHUP stop it as
@@ -537,8 +606,13 @@ def run_many(
     progress : bool, optional
         Draw a progress bar on stderr.
     force : bool, optional
-        Discard an existing study in ``out`` with different settings (its results, summary and
-        trajectories).
+        Discard an existing study in ``out`` with different settings (its results, summary,
+        trajectories and recordings).
+    record : str, optional
+        One of :data:`RECORD_MODES` (default ``"failures"``): ``runs/<seed>.rrd`` is written for
+        each recorded run as it finishes (a stopped study loses none), and for finished runs of
+        an earlier invocation that lack it (they are run again, with the same result);
+        ``study.rrd`` is rebuilt from the folder when the study completes (not with ``"none"``).
 
     Returns
     -------
@@ -548,8 +622,8 @@ def run_many(
     Raises
     ------
     ConfigError
-        Bad ``runs``, ``workers``, seed base or ``scheduler``, an unusable ``out``, ``out`` in
-        use by another study, or holding a study with other settings (without ``force``).
+        Bad ``runs``, ``workers``, seed base, ``scheduler`` or ``record``, an unusable ``out``,
+        ``out`` in use by another study, or holding a study with other settings (without ``force``).
     OSError
         A result file could not be written in full (full disk, file-size limit); the study
         stops and that run is not counted.
@@ -557,6 +631,7 @@ def run_many(
         SIGINT, SIGTERM or SIGHUP.
     """
     seeds = _check_settings(cfg, runs, workers)
+    record = check_record(record)
     client = _dask_client(scheduler) if scheduler else None
     created_out = not Path(out).exists()
     try:
@@ -573,9 +648,11 @@ def run_many(
             folder.check_settings(cfg.identity(), force, first_form=cfg.matches_first_form)
             done = folder.resume(seeds, force)
             n_before = len(done)
-            wall, n_workers, notes = _run_missing(folder, cfg, seeds, done, workers, client, progress)
+            wall, n_workers, notes = _run_missing(folder, cfg, seeds, done, workers, client, progress, record)
             client = None  # closed by the executor
             summary = _finish(folder, cfg, seeds, done, wall, n_workers, scheduler, notes, ran=len(done) > n_before)
+            if record != "none":
+                write_study_recording(folder, cfg, done)
             finished = True
             return summary
     finally:
@@ -596,10 +673,12 @@ def _run_missing(
     workers: int | None,
     client: Any,
     progress: bool,
+    record: str = "none",
 ) -> tuple[float, int, list[str]]:
-    """Run the seeds not in ``done`` (streamed), saving each path and row as it finishes.
+    """Run the seeds not in ``done`` (streamed), saving each path, recording and row as it finishes;
+    then the finished seeds that ``record`` wants recorded and lack their recording.
 
-    Returns the wall time in s, the number of workers and the notes (pool restarts).
+    Returns the wall time in s, the number of workers and the notes (pool restarts, re-runs).
     """
     n_workers = 1 if client is not None else (workers or os.cpu_count() or 1)
     bar = _Progress(len(seeds), len(done), progress)
@@ -611,29 +690,136 @@ def _run_missing(
         if progress:
             sys.stderr.write(f"\n{msg}\n")
 
-    todo = (s for s in seeds if s not in done)
+    unrecorded = [
+        s
+        for s in seeds
+        if s in done
+        and (record in ("all", "full") or (record == "failures" and not done[s]["success"]))
+        and not folder.run_recording(s).exists()
+    ]
+    if unrecorded:
+        note(f"{len(unrecorded)} finished runs lack their recording: running them again to record them")
+    todo = itertools.chain((s for s in seeds if s not in done), iter(unrecorded))
     t0 = time.perf_counter()
-    if len(done) == len(seeds):
+    if len(done) == len(seeds) and not unrecorded:
         if client is not None:
             client.close()
         return 0.0, n_workers, notes
     source = (
-        _dask_results(todo, cfg, client, info) if client is not None else _local_results(todo, cfg, n_workers, note)
+        _dask_results(todo, cfg, client, info, record)
+        if client is not None
+        else _local_results(todo, cfg, n_workers, note, record)
     )
     app = ResultsAppender(folder.results)
     try:
         for row in source:
-            if row["seed"] in done:
+            seed = row["seed"]
+            if seed in done:  # run again for its recording
+                if "rrd" in row and not folder.run_recording(seed).exists():
+                    _check_same_run(done[seed], row, note)
+                    _save_recordings(folder, row)
                 continue
-            write_npy_atomic(folder.trajectory_file(row["seed"]), row.pop("path"))
+            write_npy_atomic(folder.trajectory_file(seed), row.pop("path"))
+            _save_recordings(folder, row)
             app.add(row)
-            done[row["seed"]] = row
+            done[seed] = row
             bar.update(bool(row["success"]))
     finally:
         source.close()  # stop the workers now, even when the error came from here
         app.close()
         folder.remove_temporaries()  # a write a signal cut short (its rename never came)
     return time.perf_counter() - t0, info.get("workers", n_workers), notes
+
+
+def _save_recordings(folder: StudyFolder, row: dict[str, Any]) -> None:
+    """Write a finished run's recovery places and its recording (both popped from ``row``), atomically."""
+    rec_xy, rrd = row.pop("recovery_xy", None), row.pop("rrd", None)
+    row.pop("path", None)
+    if rec_xy is not None and len(rec_xy):
+        write_npy_atomic(folder.recoveries_file(row["seed"]), rec_xy)
+    if rrd is not None:
+        folder.ensure_runs_folder()
+        write_bytes_atomic(folder.run_recording(row["seed"]), rrd)
+
+
+def _check_same_run(old: dict[str, Any], new: dict[str, Any], note: Callable[[str], None]) -> None:
+    """Note it when a run made again for its recording does not end as it did (it always should)."""
+    keys = ("success", "reason", "steps", "recoveries")
+    if any(str(old[k]) != str(new[k]) for k in keys):
+        note(
+            f"seed {new['seed']}: run again for its recording, it ended otherwise "
+            f"({', '.join(f'{k} {old[k]} -> {new[k]}' for k in keys)}); results.csv keeps the first"
+        )
+
+
+def write_study_recording(folder: StudyFolder, cfg: StudyConfig, done: dict[int, dict[str, Any]]) -> Path:
+    """Write ``study.rrd`` from the study folder: the map, graph and route, and every finished run.
+
+    Parameters
+    ----------
+    folder : StudyFolder
+    cfg : StudyConfig
+    done : dict
+        Row by seed (the runs drawn, in seed order; those without a path file are left out).
+
+    Returns
+    -------
+    pathlib.Path
+        ``study.rrd``.
+    """
+    from .policy import plan
+    from .recording import study_rrd_bytes
+    from .scenarios import scenario_graph
+
+    sc = cfg.scenario
+    m, _, g = scenario_graph(sc)
+    pol = plan(g, sc.start[:2], sc.goal, m)
+    runs = []
+    for s in sorted(done):
+        r, f = done[s], folder.trajectory_file(s)
+        if not f.exists():
+            continue
+        xy = np.load(f)
+        ev = folder.recoveries_file(s)
+        runs.append(
+            {
+                "seed": s,
+                "reason": r["reason"],
+                "sim_time_s": float(r["sim_time_s"]),
+                "effort_N2s": float(r["effort_N2s"]),
+                "t": path_times(len(xy), int(r["steps"]), sc.mpc.dt),
+                "xy": xy,
+                "recoveries": np.load(ev) if ev.exists() else np.zeros((0, 3)),
+            }
+        )
+    data = study_rrd_bytes(m, g, pol, runs, _study_text(cfg, runs), _study_id(cfg))
+    return write_bytes_atomic(folder.recording, data)
+
+
+def _study_id(cfg: StudyConfig) -> str:
+    digest = hashlib.sha1(json.dumps(cfg.identity(), sort_keys=True).encode()).hexdigest()[:12]
+    return f"{cfg.scenario.name}-{cfg.method}-study-{digest}"
+
+
+def _study_text(cfg: StudyConfig, runs: list[dict[str, Any]]) -> str:
+    """The study's text panel: settings, success rate, failures with their recordings."""
+    n = len(runs)
+    k = sum(r["reason"] == "goal" for r in runs)
+    lines = [
+        f"# Monte Carlo study: {cfg.scenario.name} ({cfg.method})",
+        "",
+        f"* noise: SNR {cfg.snr}{' dB' if cfg.snr_db else ''}, seeds {cfg.seed_base}..; solver {cfg.scenario.mpc.solver}",
+        f"* reached the goal: {rate_text(k, n) if n else 'no run finished'}",
+    ]
+    failed = [r for r in runs if r["reason"] != "goal"]
+    if failed:
+        lines += ["", "| seed | outcome | ended at [s] | recording |", "|---:|---|---:|---|"]
+        lines += [
+            f"| {r['seed']} | {r['reason']} | {r['sim_time_s']:.1f} | runs/{r['seed']}.rrd |" for r in failed[:200]
+        ]
+        if len(failed) > 200:
+            lines.append(f"| … | {len(failed) - 200} more in results.csv | | |")
+    return "\n".join(lines) + "\n"
 
 
 def _finish(

@@ -18,6 +18,9 @@ Entity tree (x east, y north, metres; timelines ``step`` (sequence) and ``sim_ti
     plots/states/{u,v,r}          surge, sway (m/s) and yaw rate (rad/s), with bounds
     plots/solver/solve_ms         NMPC solve time per step in ms
 
+A Monte Carlo study's ``study.rrd`` (:func:`study_rrd_bytes`, :func:`study_blueprint`) holds the
+same static world once and every run under ``world/runs/<seed>``; see that function for its tree.
+
 Time series are sent with the columnar API (``send_columns``), so a 1000-step run is written
 in well under a second.  Nothing here ever spawns a viewer; :func:`view_command` builds the
 command line for ``mpcgraph view``.
@@ -32,7 +35,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_rrd", "blueprint", "hull_outline", "view_command"]
+__all__ = [
+    "to_rrd",
+    "run_rrd_bytes",
+    "blueprint",
+    "study_blueprint",
+    "study_rrd_bytes",
+    "OUTCOME_COLORS",
+    "hull_outline",
+    "view_command",
+]
 
 _COLORS = {
     "obstacle": [110, 110, 110],
@@ -110,7 +122,8 @@ def to_rrd(
 ) -> Path:
     """Write one run, with its map, graph and route, to a Rerun ``.rrd`` file.
 
-    The file is written to a temporary name and renamed when complete.
+    The file is written to a temporary name and renamed when complete (:func:`run_rrd_bytes`
+    makes its content).
 
     Parameters
     ----------
@@ -132,14 +145,48 @@ def to_rrd(
     pathlib.Path
         The written file.
     """
+    from .files import write_bytes_atomic
+
+    return write_bytes_atomic(path, run_rrd_bytes(run, mission, description, recording_id, plans))
+
+
+def run_rrd_bytes(
+    run: Any,
+    mission: Any,
+    description: str = "",
+    recording_id: str | None = None,
+    plans: list[tuple[float, Any]] | None = None,
+) -> bytes:
+    """One run's recording (what :func:`to_rrd` writes) as the bytes of an ``.rrd`` file.
+
+    A Monte Carlo worker sends these back to the process that owns the study folder, so a
+    worker on another machine writes nothing of its own.
+
+    Parameters
+    ----------
+    run : simulate.Run
+        The closed-loop run (states in m, rad, m/s, rad/s; forces in N).
+    mission : simulate.Mission
+        Its map, graph, policy and vessel.
+    description : str, optional
+        Extra markdown for the ``description`` entity.
+    recording_id : str, optional
+        Recording id; default ``"<scenario>-seed<seed>"``.
+    plans : list of (float, trajectory.Trajectory), optional
+        The trajectory baseline's plans with the time in s each was made (``world/plan``).
+
+    Returns
+    -------
+    bytes
+        The ``.rrd`` content: the recording and its default blueprint (:func:`blueprint`).
+    """
     import rerun as rr
 
-    path = Path(path)
     rid = recording_id or f"{mission.scenario.name}-seed{run.seed}"
     rec = rr.RecordingStream(application_id="mpcgraph", recording_id=rid)
-    tmp = path.with_name(f".{path.name}.tmp")
-    rec.save(str(tmp), default_blueprint=blueprint())
+    stream = rec.binary_stream()
     try:
+        rec.send_blueprint(blueprint(), make_active=True, make_default=True)
         _log_static(rec, run, mission, description)
         _log_series(rec, run, mission)
         for t, tr in plans or []:
@@ -148,17 +195,16 @@ def to_rrd(
             rec.set_time("sim_time", duration=t)
             xy = tr.xy[:: max(1, len(tr.xy) // 500)]
             rec.log("world/plan", rr.LineStrips2D([np.vstack([xy, tr.xy[-1:]])], colors=_COLORS["plan"], radii=0.04))
+        data = stream.read(flush=True)
     finally:
-        rec.flush()
         rec.disconnect()
-    os.replace(tmp, path)
-    return path
+    return data or b""
 
 
 def _log_static(rec: Any, run: Any, mission: Any, description: str) -> None:
     import rerun as rr
 
-    sc, pol, g, v, m = mission.scenario, mission.policy, mission.graph, mission.vessel, mission.map
+    sc, pol, g, v = mission.scenario, mission.policy, mission.graph, mission.vessel
     text = (
         f"# MPC-Graph run: {sc.name}\n\n{sc.description}\n\n"
         f"* outcome: **{run.reason}** after {run.sim_time:.1f} s ({run.steps} steps), "
@@ -168,6 +214,24 @@ def _log_static(rec: Any, run: Any, mission: Any, description: str) -> None:
         f"median solve {np.median(run.solve_ms) if run.steps else float('nan'):.2f} ms\n\n{description}"
     )
     rec.log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+    _log_map(rec, mission.map, mission.graph, mission.policy)
+    for name in v.thruster_names:
+        rec.log(f"plots/inputs/{name}_cmd", rr.SeriesLines(names=f"{name} commanded"), static=True)
+        rec.log(f"plots/inputs/{name}_applied", rr.SeriesLines(names=f"{name} applied"), static=True)
+    for nm, group in (("F", "inputs"), ("u", "states"), ("r", "states")):
+        for side in ("min", "max"):
+            rec.log(
+                f"plots/{group}/bounds/{nm}_{side}",
+                rr.SeriesLines(names=f"{nm} {side}", colors=[0, 0, 0], widths=0.5),
+                static=True,
+            )
+
+
+def _log_map(rec: Any, m: Any, g: Any, pol: Any) -> None:
+    """The static world: obstacles and workspace (map ``m``), graph ``g``'s rectangles and edges, and
+    policy ``pol``'s route, references and goal."""
+    import rerun as rr
+
     strips = [ring for poly in m.obstacles.geoms for ring in _closed(poly)]
     strips.append(np.asarray(m.workspace.exterior.coords))
     rec.log("world/obstacles", rr.LineStrips2D(strips, colors=_COLORS["obstacle"], radii=0.05), static=True)
@@ -196,16 +260,6 @@ def _log_static(rec: Any, run: Any, mission: Any, description: str) -> None:
         static=True,
     )
     rec.log("world/goal", rr.Boxes2D(**_boxes(pol.rects[pol.goal_id]), colors=_COLORS["goal"], radii=0.03), static=True)
-    for name in v.thruster_names:
-        rec.log(f"plots/inputs/{name}_cmd", rr.SeriesLines(names=f"{name} commanded"), static=True)
-        rec.log(f"plots/inputs/{name}_applied", rr.SeriesLines(names=f"{name} applied"), static=True)
-    for nm, group in (("F", "inputs"), ("u", "states"), ("r", "states")):
-        for side in ("min", "max"):
-            rec.log(
-                f"plots/{group}/bounds/{nm}_{side}",
-                rr.SeriesLines(names=f"{nm} {side}", colors=[0, 0, 0], widths=0.5),
-                static=True,
-            )
 
 
 def _log_series(rec: Any, run: Any, mission: Any) -> None:
@@ -288,3 +342,177 @@ def view_command(path: str | Path, web: bool | None = None, port: int = 9090) ->
     if web:
         cmd += ["--serve-web", "--web-viewer-port", str(port)]
     return cmd + [str(path)]
+
+
+# ---------------------------------------------------------------------------------------
+# a whole Monte Carlo study
+
+#: Colour of a study's run by its outcome (:data:`simulate.OUTCOMES`).
+OUTCOME_COLORS = {
+    "goal": [40, 160, 60],
+    "collision": [220, 30, 30],
+    "left_workspace": [240, 140, 0],
+    "timeout": [120, 120, 120],
+    "solver": [150, 40, 200],
+}
+
+
+def study_blueprint() -> Any:
+    """The viewer layout of a study: every run on the map, the summary, and the study's plots.
+
+    The map and the "runs ended" plot follow the ``sim_time`` timeline (press play: all runs
+    move at once); the success rate, time to goal and effort are plotted against the ``run``
+    timeline (runs finished, in seed order): select it in the time panel to see them.
+    """
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial2DView(name="All runs", origin="/world"),
+                rrb.TextDocumentView(name="Summary", origin="/description"),
+                row_shares=[3, 1],
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="Runs ended by sim_time, per outcome", origin="/plots/ended"),
+                rrb.TimeSeriesView(
+                    name="Success rate [%], 95 % Wilson interval (timeline run)", origin="/plots/success"
+                ),
+                rrb.TimeSeriesView(name="Time to goal [s] (timeline run)", origin="/plots/time_to_goal"),
+                rrb.TimeSeriesView(name="Effort [N² s] (timeline run)", origin="/plots/effort"),
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline="sim_time"),
+        collapse_panels=False,
+    )
+
+
+def study_rrd_bytes(
+    m: Any, graph: Any, policy: Any, runs: list[dict[str, Any]], summary: str, recording_id: str
+) -> bytes:
+    """A whole study as the bytes of one ``.rrd`` file: the map, graph and route once, every run as
+    its own entity.
+
+    Entity tree (x east, y north, m; timelines ``sim_time`` (duration, s) and ``run`` (sequence:
+    runs finished, in seed order))::
+
+        description                      markdown: the study's summary
+        world/...                        obstacles, graph, route, references, goal (static)
+        world/runs/<seed>                the vessel's position along the run (sim_time)
+        world/runs/<seed>/path           the whole path, coloured by outcome (static)
+        world/runs/<seed>/recoveries     where the run continued from another node (at their times)
+        world/runs/<seed>/end            where a run that missed the goal ended, labelled with the reason
+        plots/ended/<outcome>            runs ended with that outcome by each time (sim_time)
+        plots/success/{rate,wilson_lo,wilson_hi}   success rate in % after each run (run)
+        plots/time_to_goal, plots/effort           per run, in s and N² s (run)
+
+    Parameters
+    ----------
+    m : maps.Map
+        The study's map (coordinates in m).
+    graph : graph.NeighborhoodGraph
+        Its rectangles.
+    policy : policy.Policy
+        Its route to the goal.
+    runs : list of dict
+        One per run, in seed order: ``seed``, ``reason`` (an outcome), ``sim_time_s`` (s),
+        ``effort_N2s`` (N² s), ``t`` ((k,) times in s of the path's points), ``xy`` ((k, 2)
+        positions in m) and ``recoveries`` ((n, 3) rows ``[t, x, y]`` in s and m).
+    summary : str
+        Markdown for the ``description`` entity.
+    recording_id : str
+        The recording's id.
+
+    Returns
+    -------
+    bytes
+        The ``.rrd`` content with its default blueprint (:func:`study_blueprint`).
+    """
+    import rerun as rr
+
+    rec = rr.RecordingStream(application_id="mpcgraph", recording_id=recording_id)
+    stream = rec.binary_stream()
+    try:
+        rec.send_blueprint(study_blueprint(), make_active=True, make_default=True)
+        rec.log("description", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN), static=True)
+        _log_map(rec, m, graph, policy)
+        radius = 0.01 * max(np.ptp(np.asarray(m.bounds).reshape(2, 2), axis=0))
+        for r in runs:
+            base = f"world/runs/{r['seed']}"
+            color = OUTCOME_COLORS.get(r["reason"], [0, 0, 0])
+            xy, t = np.asarray(r["xy"], dtype=float), np.asarray(r["t"], dtype=float)
+            rec.log(f"{base}/path", rr.LineStrips2D([xy], colors=[*color, 110], radii=radius / 4), static=True)
+            rec.send_columns(
+                base,
+                indexes=[rr.TimeColumn("sim_time", duration=t)],
+                columns=rr.Points2D.columns(
+                    positions=xy, colors=np.tile(color, (len(t), 1)), radii=np.full(len(t), radius)
+                ),
+            )
+            ev = np.asarray(r["recoveries"], dtype=float).reshape(-1, 3)
+            if len(ev):
+                rec.send_columns(
+                    f"{base}/recoveries",
+                    indexes=[rr.TimeColumn("sim_time", duration=ev[:, 0])],
+                    columns=rr.Points2D.columns(positions=ev[:, 1:], radii=np.full(len(ev), 1.5 * radius)),
+                )
+            if r["reason"] != "goal":
+                rec.set_time("sim_time", duration=float(r["sim_time_s"]))
+                rec.log(
+                    f"{base}/end",
+                    rr.Points2D(xy[-1:], colors=color, radii=2.5 * radius, labels=f"{r['seed']}: {r['reason']}"),
+                )
+                rec.reset_time()
+        _log_study_plots(rec, runs)
+        data = stream.read(flush=True)
+    finally:
+        rec.disconnect()
+    return data or b""
+
+
+def _log_study_plots(rec: Any, runs: list[dict[str, Any]]) -> None:
+    import rerun as rr
+
+    from .montecarlo import wilson_interval
+
+    n = len(runs)
+    if not n:
+        return
+    ok = np.array([r["reason"] == "goal" for r in runs])
+    idx = [rr.TimeColumn("run", sequence=np.arange(1, n + 1))]
+    k = np.cumsum(ok)
+    bounds = np.array([wilson_interval(int(k[i]), i + 1) for i in range(n)])
+    for name, values in (
+        ("rate", 100 * k / np.arange(1, n + 1)),
+        ("wilson_lo", 100 * bounds[:, 0]),
+        ("wilson_hi", 100 * bounds[:, 1]),
+    ):
+        rec.log(f"plots/success/{name}", rr.SeriesLines(names=name), static=True)
+        rec.send_columns(f"plots/success/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=values))
+    goal = np.flatnonzero(ok)
+    if len(goal):
+        rec.log("plots/time_to_goal", rr.SeriesPoints(names="time to goal", marker_sizes=2.0), static=True)
+        rec.send_columns(
+            "plots/time_to_goal",
+            indexes=[rr.TimeColumn("run", sequence=goal + 1)],
+            columns=rr.Scalars.columns(scalars=[float(runs[i]["sim_time_s"]) for i in goal]),
+        )
+    rec.log("plots/effort", rr.SeriesPoints(names="effort", marker_sizes=2.0), static=True)
+    rec.send_columns(
+        "plots/effort", indexes=idx, columns=rr.Scalars.columns(scalars=[float(r["effort_N2s"]) for r in runs])
+    )
+    ends = np.array([float(r["sim_time_s"]) for r in runs])
+    reasons = np.array([r["reason"] for r in runs])
+    for reason in sorted(set(reasons)):
+        t_end = np.sort(ends[reasons == reason])
+        rec.log(
+            f"plots/ended/{reason}",
+            rr.SeriesLines(names=reason, colors=OUTCOME_COLORS.get(reason, [0, 0, 0])),
+            static=True,
+        )
+        rec.send_columns(
+            f"plots/ended/{reason}",
+            indexes=[rr.TimeColumn("sim_time", duration=np.concatenate([[0.0], t_end]))],
+            columns=rr.Scalars.columns(scalars=np.arange(len(t_end) + 1, dtype=float)),
+        )

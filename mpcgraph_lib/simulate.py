@@ -206,6 +206,8 @@ class Run:
         Steps spent outside every node (kept on the last node; soft constraints pull back).
     seed : int
     snr : float or None
+    recovery_steps : (recoveries,) int ndarray
+        The steps ``k`` at which the recoveries took place (the vessel at ``X[k]``).
     """
 
     t: np.ndarray
@@ -223,6 +225,7 @@ class Run:
     outside_steps: int
     seed: int
     snr: float | None
+    recovery_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def steps(self) -> int:
@@ -443,6 +446,7 @@ class _RunLog:
         self.k = 0  # inputs logged
         self.n_node = 0
         self.recoveries = 0
+        self.recovery_steps: list[int] = []
         self.outside_steps = 0
 
     def log_node(self, node: int) -> None:
@@ -479,6 +483,7 @@ class _RunLog:
             outside_steps=self.outside_steps,
             seed=int(seed),
             snr=None if noise is None else float(noise.snr),
+            recovery_steps=np.array(self.recovery_steps, dtype=np.int64),
         )
 
 
@@ -591,7 +596,9 @@ def run_mission(
             break
         node, recovered, outside = _switch(mission.policy, node, float(x[0]), float(x[1]))
         log.log_node(node)
-        log.recoveries += recovered
+        if recovered:
+            log.recoveries += 1
+            log.recovery_steps.append(k)
         log.outside_steps += outside
         if _arrived(mission, x, node, until_node):
             reason = "goal"

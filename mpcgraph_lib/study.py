@@ -32,6 +32,8 @@ __all__ = [
     "force_window",
     "PairedOutcomes",
     "paired_outcomes",
+    "failures_table",
+    "recordings_overview",
 ]
 
 
@@ -459,3 +461,96 @@ def _figures(a: StudyAnalysis) -> dict[str, Any]:
     for fig in figs.values():
         plt.close(fig)
     return figs
+
+
+def failures_table(out: str | Path, limit: int = 25, relative_to: str | Path | None = None) -> str:
+    """The failed runs of a study folder with their reasons and recordings, as a Markdown table.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        Study folder (``results.csv``; recordings in ``runs/<seed>.rrd``, ``study.rrd``).
+    limit : int, optional
+        Most failed runs listed (the count of the rest is given).
+    relative_to : str or pathlib.Path, optional
+        Folder the links are relative to (default: the working directory, a notebook's own).
+
+    Returns
+    -------
+    str
+        A heading line with the study's recording and the command that opens it, then one row
+        per failed run: seed, outcome, time in s, recoveries and a link to its ``.rrd`` (or
+        "not recorded").
+    """
+    import os
+    import shlex
+
+    from .studyfolder import StudyFolder
+
+    folder = StudyFolder(Path(out), False)
+    base = Path(relative_to) if relative_to is not None else Path.cwd()
+
+    def rel(p: Path) -> str:
+        return os.path.relpath(p, base)
+
+    rows = montecarlo.read_results(folder.results)
+    failed = [r for r in rows if not r["success"]]
+    head = f"**{len(failed)} of {len(rows)} runs missed the goal** in `{rel(folder.out)}`"
+    if folder.recording.exists():
+        head += f"; all runs: [study.rrd]({rel(folder.recording)}) (`mpcgraph view {shlex.quote(rel(folder.out))}`)"
+    lines = [head]
+    if failed:
+        lines += ["", "| seed | outcome | ended at [s] | recoveries | recording |", "|---:|---|---:|---:|---|"]
+        for r in failed[:limit]:
+            p = folder.run_recording(r["seed"])
+            link = f"[runs/{r['seed']}.rrd]({rel(p)})" if p.exists() else "not recorded"
+            lines.append(f"| {r['seed']} | {r['reason']} | {r['sim_time_s']:.1f} | {r['recoveries']} | {link} |")
+        if len(failed) > limit:
+            rest: dict[str, int] = {}
+            for r in failed[limit:]:
+                rest[r["reason"]] = rest.get(r["reason"], 0) + 1
+            lines.append(f"| … | {len(failed) - limit} more: {rest} | | | `runs/` |")
+    return "\n".join(lines) + "\n"
+
+
+def recordings_overview(
+    studies: dict[str, str | Path], per_study: int = 3, relative_to: str | Path | None = None
+) -> str:
+    """Several studies' recordings at a glance, as a Markdown table (one row per study).
+
+    Parameters
+    ----------
+    studies : dict
+        Label -> study folder.
+    per_study : int, optional
+        Failed runs linked per study (the first by seed; :func:`failures_table` lists them all).
+    relative_to : str or pathlib.Path, optional
+        Folder the links are relative to (default: the working directory, a notebook's own).
+
+    Returns
+    -------
+    str
+        Columns: study, runs, runs that missed the goal, link to ``study.rrd``, links to the first
+        failed runs' ``runs/<seed>.rrd``.
+    """
+    import os
+
+    from .studyfolder import StudyFolder
+
+    base = Path(relative_to) if relative_to is not None else Path.cwd()
+    lines = ["| study | runs | missed the goal | all runs | first failed runs |", "|---|---:|---:|---|---|"]
+    for label, out in studies.items():
+        folder = StudyFolder(Path(out), False)
+        rows = montecarlo.read_results(folder.results)
+        failed = [r for r in rows if not r["success"]]
+        rec = folder.recording
+        whole = f"[study.rrd]({os.path.relpath(rec, base)})" if rec.exists() else "not recorded"
+        links = [
+            f"[{r['seed']}]({os.path.relpath(folder.run_recording(r['seed']), base)}) {r['reason']}"
+            if folder.run_recording(r["seed"]).exists()
+            else f"{r['seed']} {r['reason']} (not recorded)"
+            for r in failed[:per_study]
+        ]
+        more = f", … {len(failed) - per_study} more" if len(failed) > per_study else ""
+        lines.append(f"| {label} | {len(rows)} | {len(failed)} | {whole} | {', '.join(links)}{more} |")
+    return "\n".join(lines) + "\n"

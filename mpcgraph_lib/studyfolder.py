@@ -1,5 +1,6 @@
 """The folder of a Monte Carlo study: ``results.csv``, ``study.json``, ``summary.json``,
-``trajectories/`` and the lock that keeps a second study out.
+``trajectories/``, the recordings (``study.rrd``, ``runs/<seed>.rrd``) and the lock that keeps
+a second study out.
 
 ``results.csv`` holds one complete line per finished run, appended in a single synced write
 (:class:`ResultsAppender`); a reader keeps only complete, well-formed lines
@@ -23,7 +24,16 @@ from typing import Any
 from .errors import ConfigError
 from .files import write_all, write_json_atomic, write_text_atomic
 
-__all__ = ["COLUMNS", "format_row", "read_results", "rewrite_results", "ResultsAppender", "StudyLock", "StudyFolder"]
+__all__ = [
+    "COLUMNS",
+    "RECORD_MODES",
+    "format_row",
+    "read_results",
+    "rewrite_results",
+    "ResultsAppender",
+    "StudyLock",
+    "StudyFolder",
+]
 
 #: Columns of ``results.csv`` (the design's contract first, then extra diagnostics).
 COLUMNS = (
@@ -40,6 +50,12 @@ COLUMNS = (
     "max_abs_applied_N",
     "effort_N2s",
 )
+
+
+#: What a study records: ``"none"``; ``"failures"`` (the default: ``study.rrd`` and the full
+#: recording of every run that missed the goal); ``"all"`` (every run's full recording);
+#: ``"full"`` (as ``"all"``, and ``study.rrd`` with every sample instead of 2 Hz).
+RECORD_MODES = ("none", "failures", "all", "full")
 
 
 def format_row(row: dict[str, Any]) -> str:
@@ -257,6 +273,53 @@ class StudyFolder:
         """
         return self.trajectories / f"seed_{seed:06d}.npy"
 
+    def recoveries_file(self, seed: int) -> Path:
+        """Where a run continued from another node: ``trajectories/seed_NNNNNN_recoveries.npy``.
+
+        Rows ``[t, x, y]`` in s and m; written only for a run with a recovery (or, for the
+        trajectory baseline, a re-plan).
+
+        Parameters
+        ----------
+        seed : int
+            The run's noise seed.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        return self.trajectories / f"seed_{seed:06d}_recoveries.npy"
+
+    @property
+    def runs(self) -> Path:
+        """``runs/``: the full recording of each recorded run."""
+        return self.out / "runs"
+
+    def run_recording(self, seed: int) -> Path:
+        """The full Rerun recording of one run: ``runs/<seed>.rrd``.
+
+        Parameters
+        ----------
+        seed : int
+            The run's noise seed.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        return self.runs / f"{seed}.rrd"
+
+    @property
+    def recording(self) -> Path:
+        """``study.rrd``: every run of the study in one Rerun recording."""
+        return self.out / "study.rrd"
+
+    def ensure_runs_folder(self) -> None:
+        """Create ``runs/`` (remembered as created by this invocation) when missing."""
+        if not self.runs.exists():
+            self.runs.mkdir()
+            self.created.append(self.runs)
+
     def has_results(self) -> bool:
         """Whether ``results.csv`` holds a row beyond its header."""
         return self.results.exists() and self.results.stat().st_size > len(",".join(COLUMNS)) + 1
@@ -269,7 +332,7 @@ class StudyFolder:
         the write's own clean-up is armed.  The study's lock makes this process the folder's only
         writer, so every such file is its own.
         """
-        for d in (self.out, self.trajectories):
+        for d in (self.out, self.trajectories, self.runs):
             _remove_temporaries(d)
 
     def remove_created(self) -> None:
@@ -299,7 +362,7 @@ class StudyFolder:
         ident : dict
             The settings that must match for a resume (JSON-able).
         force : bool
-            Discard a study of other settings (its results, summary and trajectories).
+            Discard a study of other settings (its results, summary, trajectories and recordings).
         first_form : callable, optional
             Given the parsed ``study.json`` of an earlier form of the identity, whether its
             settings match; such a study is resumed and ``study.json`` rewritten as ``ident``.
@@ -320,7 +383,13 @@ class StudyFolder:
                         f"out {str(self.out)!r} holds a study with other settings; set force to discard it",
                         arguments=("out", "force"),
                     )
-                for p in (self.results, self.summary, *self.trajectories.glob("seed_*.npy")):
+                for p in (
+                    self.results,
+                    self.summary,
+                    self.recording,
+                    *self.trajectories.glob("seed_*.npy"),
+                    *self.runs.glob("*.rrd"),
+                ):
                     p.unlink(missing_ok=True)
         else:
             self.created.append(self.study)
@@ -360,6 +429,9 @@ class StudyFolder:
                 arguments=("out", "force"),
             )
         done = {r["seed"]: r for r in previous if r["seed"] in seeds}
+        for r in previous:
+            if r["seed"] not in seeds:
+                self.run_recording(r["seed"]).unlink(missing_ok=True)
         self.write_results(done.values())  # drop torn lines before appending
         return done
 

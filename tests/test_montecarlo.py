@@ -191,7 +191,9 @@ def test_dask_task_keys_tell_studies_apart(monkeypatch):
         def nthreads(self):
             return {"tcp://127.0.0.1:1": 1, "tcp://127.0.0.1:2": 2}
 
-        def submit(self, fn, scenario, seed, snr, snr_db, method="mpc-graph", key=None, pure=True, retries=0):
+        def submit(
+            self, fn, scenario, seed, snr, snr_db, method="mpc-graph", record="none", key=None, pure=True, retries=0
+        ):
             assert fn is montecarlo.run_one_seed and not pure and retries >= 1
             submitted.append(key)
             return Done({"seed": seed})

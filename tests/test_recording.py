@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rrd_read import component_rows, entity_paths
 
 from mpcgraph_lib import recording, scenarios, simulate
-
-rr_chunk = pytest.importorskip("rerun.chunk")
 
 
 @pytest.fixture(scope="module")
@@ -18,25 +17,9 @@ def recorded(tmp_path_factory):
     return mission, run, path
 
 
-def _rows(path, entity, component, timeline=None):
-    stream = rr_chunk.RrdReader(str(path)).stream().filter(content=entity, components=component)
-    if timeline:
-        stream = stream.filter(has_timeline=timeline)
-    times, rows = [], []
-    for ch in stream:
-        rb = ch.to_record_batch()
-        rows += [np.asarray(v) for v in rb.column(component).to_pylist()]
-        if timeline:
-            times += rb.column(timeline).to_pylist()
-    if timeline:
-        order = np.argsort(np.asarray(times), kind="stable")
-        return np.asarray(times)[order], [rows[i] for i in order]
-    return None, rows
-
-
 def test_recording_has_the_entity_tree(recorded):
     mission, run, path = recorded
-    paths = set(rr_chunk.RrdReader(str(path)).store().schema().entity_paths())
+    paths = entity_paths(path)
     expected = {
         "/description",
         "/world/obstacles",
@@ -61,14 +44,14 @@ def test_recording_has_the_entity_tree(recorded):
 def test_recording_holds_every_step_of_the_inputs(recorded):
     mission, run, path = recorded
     for j, name in enumerate(mission.vessel.thruster_names):
-        steps, rows = _rows(path, f"/plots/inputs/{name}_cmd", "Scalars:scalars", timeline="step")
+        steps, rows = component_rows(path, f"/plots/inputs/{name}_cmd", "Scalars:scalars", timeline="step")
         assert list(steps) == list(range(run.steps))
         np.testing.assert_allclose(np.concatenate(rows), run.F_cmd[:, j])
 
 
 def test_recording_holds_the_trajectory(recorded):
     mission, run, path = recorded
-    steps, rows = _rows(path, "/world/usv/trail", "LineStrips2D:strips", timeline="step")
+    steps, rows = component_rows(path, "/world/usv/trail", "LineStrips2D:strips", timeline="step")
     assert len(steps) == len(run.X)
     last = np.asarray(rows[-1][0]).reshape(-1, 2)
     np.testing.assert_allclose(last[-1], run.X[-1, :2], rtol=0, atol=1e-4)
@@ -76,11 +59,11 @@ def test_recording_holds_the_trajectory(recorded):
 
 def test_recording_holds_the_rectangles(recorded):
     mission, run, path = recorded
-    _, centers = _rows(path, "/world/graph/rects", "Boxes2D:centers")
-    _, halves = _rows(path, "/world/graph/rects", "Boxes2D:half_sizes")
+    _, centers = component_rows(path, "/world/graph/rects", "Boxes2D:centers")
+    _, halves = component_rows(path, "/world/graph/rects", "Boxes2D:half_sizes")
     c, h = np.asarray(centers[-1]).reshape(-1, 2), np.asarray(halves[-1]).reshape(-1, 2)
     np.testing.assert_allclose(np.column_stack([c - h, c + h]), mission.graph.rects, atol=1e-4)
-    _, act = _rows(path, "/world/mpc/rect", "Boxes2D:centers", timeline="step")
+    _, act = component_rows(path, "/world/mpc/rect", "Boxes2D:centers", timeline="step")
     assert len(act) == len(run.X)
 
 
