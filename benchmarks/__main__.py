@@ -310,6 +310,45 @@ def mc_table(runs: int, diff_runs: int) -> dict:
     return res
 
 
+def recording_table(runs: int, diff_runs: int) -> dict:
+    """Issue 22: a study's wall time with each ``record`` mode against ``"none"`` on the same seeds,
+    in this process one after the other (after a warm-up of the compiled-code caches), and what
+    the recordings weigh: the fully actuated vessel at SNR 1 (the paper's noise: few failures)
+    and the differential one at SNR 0.25 (about a third fail)."""
+    rows = []
+    for name, snr, n in (("fully-actuated", 1.0, runs), ("differential", 0.25, diff_runs)):
+        cfg = montecarlo.StudyConfig(scenarios.get_scenario(name), snr=snr)
+        with tempfile.TemporaryDirectory() as d:
+            montecarlo.run_many(cfg, 1, Path(d) / "mc", workers=1, progress=False, record="none")
+        walls = {}
+        for record in ("none", "failures", "all"):
+            with tempfile.TemporaryDirectory() as d:
+                out = Path(d) / "mc"
+                t0 = time.perf_counter()
+                s = montecarlo.run_many(cfg, n, out, progress=False, record=record)
+                walls[record] = time.perf_counter() - t0
+                runs_mb = (
+                    sum(p.stat().st_size for p in (out / "runs").glob("*.rrd")) / 1e6
+                    if (out / "runs").is_dir()
+                    else 0.0
+                )
+                study_mb = (out / "study.rrd").stat().st_size / 1e6 if (out / "study.rrd").exists() else 0.0
+            rows.append(
+                {
+                    "scenario": name,
+                    "snr": snr,
+                    "runs": n,
+                    "record": record,
+                    "failures": s["runs"] - s["successes"],
+                    "wall_s": walls[record],
+                    "ratio_to_none": walls[record] / walls["none"],
+                    "study_rrd_MB": study_mb,
+                    "runs_rrd_MB": runs_mb,
+                }
+            )
+    return {"rows": rows}
+
+
 #: issue 14's targets per vessel (medians on a 2-core machine): NMPC median per step in ms and
 #: speed-up against a warm-started IPOPT solve of the same problem
 #: issue 21: NMPC per sample (all its SQP iterations), CPU median, and speed-up over warm IPOPT
@@ -435,6 +474,14 @@ def print_results(results: dict) -> None:
         )
     for path in RTI_PATHS:
         print(f"  two 1000-run studies with {path}: projected {mc[f'projected_two_studies_s[{path}]'] / 60:.1f} min")
+    if "recording" in results:
+        print("\nStudy recordings (issue 22): wall time against record='none' on the same seeds, in one run")
+        for r in results["recording"]["rows"]:
+            print(
+                f"  {r['scenario']:16s} SNR {r['snr']:<5g} {r['runs']:3d} runs ({r['failures']:3d} failed) "
+                f"record={r['record']:9s} {r['wall_s']:7.1f} s  x{r['ratio_to_none']:.3f}  "
+                f"study.rrd {r['study_rrd_MB']:6.2f} MB  runs/ {r['runs_rrd_MB']:7.2f} MB"
+            )
     print("\nTargets (issue 14)")
     for t in results["targets"]:
         flag = "n/a " if t["met"] is None else "met " if t["met"] else "MISS"
@@ -470,6 +517,7 @@ def main() -> None:
         "quality": lambda: quality_table(stride=4 if args.quick else 2, states=states),
         "graph": lambda: graph_table(3 if args.quick else 5),
         "montecarlo": lambda: mc_table(runs, diff_runs),
+        "recording": lambda: recording_table(runs // 2, diff_runs // 5),
     }
     only = args.only.split(",") if args.only else list(sections)
     unknown = sorted(set(only) - set(sections))

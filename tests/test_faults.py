@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from processes import proc_stats
+from rrd_read import entity_paths
 
 from mpcgraph_lib import montecarlo, scenarios, simulate, studyfolder
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many
@@ -254,6 +255,10 @@ def test_interrupted_cli_study_is_consistent_and_resumes(reference, tmp_path):
     assert len({r["seed"] for r in got}) == len(got)
     assert not (out / "summary.json").exists()
     finished = set(lines[1:])
+    # every finished run has its recording (all these short runs time out: all are recorded), whole
+    recorded = {p.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*.rrd")}
+    assert {f"{r['seed']}.rrd" for r in got} <= set(recorded)
+    assert not list((out / "runs").glob(".*"))
 
     # the same command finishes it: the same file as an uninterrupted study
     done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
@@ -262,6 +267,12 @@ def test_interrupted_cli_study_is_consistent_and_resumes(reference, tmp_path):
     assert_same_study(reference, out)
     assert finished <= set((out / "results.csv").read_text().splitlines()), "finished runs were run again"
     assert (out / "summary.json").is_file()
+    # each seed recorded once: the finished runs' recordings untouched, the study's names each run once
+    assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(f"{s}.rrd" for s in range(RUNS))
+    for r in got:
+        assert (out / "runs" / f"{r['seed']}.rrd").stat().st_mtime_ns == recorded[f"{r['seed']}.rrd"]
+    runs = sorted(p for p in entity_paths(out / "study.rrd") if p.startswith("/world/runs/") and p.count("/") == 3)
+    assert runs == sorted(f"/world/runs/{s}" for s in range(RUNS))
 
 
 # ---------------------------------------------------------------------------------------

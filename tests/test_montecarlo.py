@@ -24,6 +24,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from processes import proc_stats
+from rrd_read import assert_same_run, entity_paths
 from scipy.stats import norm
 
 from mpcgraph_lib import montecarlo, scenarios, studyfolder
@@ -168,6 +169,12 @@ def test_dask_local_cluster_gives_the_same_study(fast_study, tmp_path):
     assert s["scheduler"] == address
     assert s["workers"] == 2  # the cluster's worker threads, not 1
     assert_same_study(fast_study[0], out)
+    # the workers sent their runs' recordings back (every short run times out: all are recorded)
+    local = sorted(p.name for p in (fast_study[0] / "runs").iterdir())
+    assert local == sorted(p.name for p in (out / "runs").iterdir()) == [f"{s}.rrd" for s in range(RUNS)]
+    for name in local:
+        assert_same_run(fast_study[0] / "runs" / name, out / "runs" / name)
+    assert entity_paths(fast_study[0] / "study.rrd") == entity_paths(out / "study.rrd")
 
 
 def test_dask_task_keys_tell_studies_apart(monkeypatch):

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
-from rrd_read import component_rows, entity_paths
+from rrd_read import assert_same_run, component_rows, entity_paths
 
 from mpcgraph_lib import scenarios
 from mpcgraph_lib.cli import main
@@ -24,8 +23,6 @@ from mpcgraph_lib.montecarlo import StudyConfig, read_results, run_many
 SC = scenarios.get_scenario("fully-actuated")
 SNR = 0.05
 RUNS = 4
-#: What differs between two recordings of the same run: the measured solve times.
-TIMING_ENTITIES = ("/plots/solver/solve_ms", "/description")
 
 
 @pytest.fixture(scope="module")
@@ -67,22 +64,6 @@ def test_each_failed_run_and_only_it_has_its_own_recording(study):
     assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(f"{s}.rrd" for s in failed)
 
 
-def _same_run(a: Path, b: Path) -> None:
-    """Two recordings of one run: the same states, hull, active rectangle and forces at every step."""
-    for entity, component in (
-        ("/world/usv", "LineStrips2D:strips"),
-        ("/world/mpc/rect", "Boxes2D:centers"),
-        ("/world/mpc/prediction", "LineStrips2D:strips"),
-        ("/plots/states/u", "Scalars:scalars"),
-        ("/plots/inputs/F1_applied", "Scalars:scalars"),
-    ):
-        ta, ra = component_rows(a, entity, component, "step")
-        tb, rb = component_rows(b, entity, component, "step")
-        assert len(ra) > 10 and np.array_equal(ta, tb), entity
-        assert all(np.array_equal(x, y) for x, y in zip(ra, rb, strict=True)), entity
-    assert entity_paths(a) == entity_paths(b)
-
-
 def test_a_failed_runs_recording_is_what_mpcgraph_run_writes(study, tmp_path, capsys):
     out, _, _, failed = study
     seed = failed[0]
@@ -90,7 +71,7 @@ def test_a_failed_runs_recording_is_what_mpcgraph_run_writes(study, tmp_path, ca
     argv = ["run", "--scenario", SC.name, "--snr", str(SNR), "--seed", str(seed), "--out", str(run_dir)]
     assert main(argv) == 0
     assert json.loads((run_dir / "summary.json").read_text())["success"] is False
-    _same_run(out / "runs" / f"{seed}.rrd", run_dir / "run.rrd")
+    assert_same_run(out / "runs" / f"{seed}.rrd", run_dir / "run.rrd")
 
 
 def test_one_and_two_workers_record_the_same(study, tmp_path):
@@ -99,7 +80,7 @@ def test_one_and_two_workers_record_the_same(study, tmp_path):
     run_many(StudyConfig(SC, snr=SNR), RUNS, out1, workers=1, progress=False)
     assert sorted(p.name for p in (out1 / "runs").iterdir()) == sorted(p.name for p in (out2 / "runs").iterdir())
     for p in (out1 / "runs").iterdir():
-        _same_run(p, out2 / "runs" / p.name)
+        assert_same_run(p, out2 / "runs" / p.name)
     # study.rrd: the same entities and the same runs (it holds no timing value)
     assert entity_paths(out1 / "study.rrd") == entity_paths(out2 / "study.rrd")
     for s in range(RUNS):
@@ -123,7 +104,7 @@ def test_a_study_resumed_records_the_runs_it_lacks_once(study, tmp_path, capsys)
     assert not any("ended otherwise" in n for n in s["notes"])
     assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(f"{s}.rrd" for s in failed)
     for seed in failed:
-        _same_run(out / "runs" / f"{seed}.rrd", out2 / "runs" / f"{seed}.rrd")
+        assert_same_run(out / "runs" / f"{seed}.rrd", out2 / "runs" / f"{seed}.rrd")
     stamps = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
     again = run_many(StudyConfig(SC, snr=SNR), RUNS, out, workers=2, progress=False)
     assert {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()} == stamps
@@ -181,3 +162,25 @@ def test_a_study_of_other_settings_discarded_with_force_loses_its_recordings(stu
     other = StudyConfig(dataclasses.replace(SC, t_max=3.0), snr=SNR)
     run_many(other, 1, out, workers=1, progress=False, force=True, record="none")
     assert not (out / "study.rrd").exists() and not list((out / "runs").iterdir())
+
+
+def test_the_notebooks_tables_link_every_failure_to_its_recording(study):
+    """``study.failures_table`` (notebooks 05 and 07) and ``study.recordings_overview`` (08 and 10):
+    each failed run with its outcome and a link that resolves to its recording."""
+    import re
+
+    from mpcgraph_lib.study import failures_table, recordings_overview
+
+    out, _, rows, failed = study
+    text = failures_table(out, relative_to=out.parent)
+    assert text.startswith(f"**{len(failed)} of {len(rows)} runs missed the goal**")
+    links = re.findall(r"\]\(([^)]+\.rrd)\)", text)
+    assert (out.parent / links[0]).resolve() == (out / "study.rrd").resolve()
+    assert sorted(links[1:]) == sorted(f"{out.name}/runs/{s}.rrd" for s in failed)
+    assert all((out.parent / p).is_file() for p in links)
+    for r in rows:
+        assert (f"| {r['seed']} | {r['reason']} |" in text) == (not r["success"])
+    overview = recordings_overview({"the study": out}, per_study=1, relative_to=out.parent)
+    line = overview.splitlines()[-1]
+    assert line.startswith(f"| the study | {len(rows)} | {len(failed)} | [study.rrd]({out.name}/study.rrd) |")
+    assert f"[{failed[0]}]({out.name}/runs/{failed[0]}.rrd)" in line
