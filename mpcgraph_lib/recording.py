@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_rrd", "blueprint", "hull_outline", "view_command"]
+__all__ = ["to_rrd", "blueprint", "hull_outline", "view_command", "show"]
 
 _COLORS = {
     "obstacle": [110, 110, 110],
@@ -288,3 +288,56 @@ def view_command(path: str | Path, web: bool | None = None, port: int = 9090) ->
     if web:
         cmd += ["--serve-web", "--web-viewer-port", str(port)]
     return cmd + [str(path)]
+
+
+def _viewer_size(name: str, value: int | str) -> int | str:
+    if value == "auto" or (isinstance(value, int) and not isinstance(value, bool) and 100 <= value <= 4000):
+        return value
+    from .errors import ConfigError
+
+    raise ConfigError(f"{name} {value!r} is not 'auto' or a whole number of pixels in [100, 4000]", arguments=(name,))
+
+
+def show(path: str | Path, width: int | str = "auto", height: int | str = 600) -> Any:
+    """Rerun's notebook viewer (the widget of the pinned ``rerun-notebook``) showing ``path``.
+
+    The widget is returned, so a notebook cell that ends with ``recording.show(rrd)`` shows the
+    recording inline, laid out by :func:`blueprint` (which the file carries).  The recording's
+    bytes go to the viewer over the kernel's widget channel once the page has loaded the widget;
+    they are not written into the ``.ipynb``, which keeps only the widget's model (a few kB).
+    The viewer's JavaScript and WebAssembly come from where ``RERUN_NOTEBOOK_ASSET`` says
+    (read when ``rerun_notebook`` is first imported): by default Rerun's versioned copy for the
+    pinned release, ``serve-local`` for a server the kernel starts on localhost (no internet).
+    Nothing here starts a viewer process: without a browser (nbclient, nbval, CI) the widget is
+    made and its data queued, and nothing is drawn.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``.rrd`` file, e.g. one written by :func:`to_rrd`.
+    width : int or "auto", optional
+        Width of the viewer in CSS pixels, in [100, 4000]; ``"auto"`` (default): the cell's width.
+    height : int or "auto", optional
+        Height in CSS pixels, in [100, 4000] (default 600); ``"auto"``: 16:9 of the width.
+
+    Returns
+    -------
+    rerun_notebook.Viewer
+        The widget (an ``ipywidgets`` DOM widget).
+
+    Raises
+    ------
+    ConfigError
+        ``path`` is not an existing file, or a size is out of range.
+    """
+    from .errors import ConfigError
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"path {str(p)!r}: no such recording file", arguments=("path",))
+    size = {"width": _viewer_size("width", width), "height": _viewer_size("height", height)}
+    import rerun_notebook
+
+    viewer = rerun_notebook.Viewer(**size)
+    viewer.send_rrd(p.read_bytes())
+    return viewer
