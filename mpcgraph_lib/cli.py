@@ -376,6 +376,10 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The port of the gRPC server that ``rerun --serve-web`` starts beside the page (its default).
+_RERUN_GRPC_PORT = 9876
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     import subprocess
 
@@ -388,7 +392,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
         raise ConfigError(f"expected a .rrd recording, got {args.file!r}")
     cmd = view_command(p, web=True if args.web else None, port=args.port)
     if "--serve-web" in cmd:
-        print(f"no display: serving the web viewer on http://127.0.0.1:{args.port} only (Ctrl-C stops it)", flush=True)
+        # the page alone opens Rerun's welcome screen: its ?url= names the gRPC server that holds the
+        # recording (rerun's default port, 9876, bound to 127.0.0.1 like the page)
+        url = f"http://127.0.0.1:{args.port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{_RERUN_GRPC_PORT}%2Fproxy"
+        print(f"serving the web viewer on 127.0.0.1 only: open {url} (Ctrl-C stops it)", flush=True)
     try:
         return subprocess.call(cmd)
     except KeyboardInterrupt as exc:
