@@ -304,7 +304,7 @@ def show(path: str | Path, width: int | str = "auto", height: int | str = 600) -
     The widget is returned, so a notebook cell that ends with ``recording.show(rrd)`` shows the
     recording inline, laid out by :func:`blueprint` (which the file carries).  The recording's
     bytes go to the viewer over the kernel's widget channel once the page has loaded the widget;
-    they are not written into the ``.ipynb``, which keeps only the widget's model (a few kB).
+    they are not written into the ``.ipynb``, which keeps only the widget's model (about 3 kB).
     The viewer's JavaScript and WebAssembly come from where ``RERUN_NOTEBOOK_ASSET`` says
     (read when ``rerun_notebook`` is first imported): by default Rerun's versioned copy for the
     pinned release, ``serve-local`` for a server the kernel starts on localhost (no internet).

@@ -36,10 +36,10 @@ from mpcgraph_lib import recording
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 #: the workspace frame of the test recording: a colour nothing else on the page has
 MARKER = (255, 0, 200)
-WINDOW = (1280, 800)
+WINDOW = (960, 640)
 #: how long the page may take to show the recording, polled each second.  Measured on this
 #: project's 2 shared cores under load: the viewer runs and fetches the recording after ~10 s, but
-#: its first frame with the data takes SwiftShader another 10-40 s (compiling the shaders); later
+#: its first frame with the data takes SwiftShader another 10-35 s (compiling the shaders); later
 #: frames take under a second.  A pass ends as soon as the map is seen.
 DEADLINE_S = 75.0
 LOCAL_HOSTS = {"127.0.0.1", "localhost"}
@@ -100,7 +100,7 @@ def served(tmp_path):
         pytest.fail(f"port {grpc} (rerun's gRPC server) is taken on 127.0.0.1: stop what listens there")
     rrd = _write_map_recording(tmp_path / "map.rrd")
     port = _free_port()
-    log = (tmp_path / "view.log").open("w+")
+    log = (tmp_path / "view.log").open("w")
     proc = subprocess.Popen(
         [str(Path(sys.executable).parent / "mpcgraph"), "view", str(rrd), "--web", "--port", str(port)],
         stdout=log,
@@ -111,10 +111,9 @@ def served(tmp_path):
         t_end = time.monotonic() + 20.0
         while proc.poll() is None and not (_port_taken(port) and _port_taken(grpc)) and time.monotonic() < t_end:
             time.sleep(0.2)
-        log.seek(0)
-        text = log.read()
+        text = (tmp_path / "view.log").read_text()  # a handle of its own: the log's offset is shared
         found = re.search(r"open (http://\S+)", text)
-        assert proc.poll() is None and found, f"mpcgraph view did not start serving:\n{text}"
+        assert proc.poll() is None and found and _port_taken(port), f"mpcgraph view did not start serving:\n{text}"
         yield found.group(1), grpc
     finally:
         if proc.poll() is None:
