@@ -44,6 +44,7 @@ __all__ = [
     "OUTCOME_COLORS",
     "hull_outline",
     "view_command",
+    "show",
 ]
 
 _COLORS = {
@@ -516,3 +517,60 @@ def _log_study_plots(rec: Any, runs: list[dict[str, Any]]) -> None:
             indexes=[rr.TimeColumn("sim_time", duration=np.concatenate([[0.0], t_end]))],
             columns=rr.Scalars.columns(scalars=np.arange(len(t_end) + 1, dtype=float)),
         )
+
+
+# ---------------------------------------------------------------------------------------
+# the viewer in a notebook
+
+
+def _viewer_size(name: str, value: int | str) -> int | str:
+    if value == "auto" or (isinstance(value, int) and not isinstance(value, bool) and 100 <= value <= 4000):
+        return value
+    from .errors import ConfigError
+
+    raise ConfigError(f"{name} {value!r} is not 'auto' or a whole number of pixels in [100, 4000]", arguments=(name,))
+
+
+def show(path: str | Path, width: int | str = "auto", height: int | str = 600) -> Any:
+    """Rerun's notebook viewer (the widget of the pinned ``rerun-notebook``) showing ``path``.
+
+    The widget is returned, so a notebook cell that ends with ``recording.show(rrd)`` shows the
+    recording inline, laid out by :func:`blueprint` (which the file carries).  The recording's
+    bytes go to the viewer over the kernel's widget channel once the page has loaded the widget;
+    they are not written into the ``.ipynb``, which keeps only the widget's model (about 3 kB).
+    The viewer's JavaScript and WebAssembly come from where ``RERUN_NOTEBOOK_ASSET`` says
+    (read when ``rerun_notebook`` is first imported): by default Rerun's versioned copy for the
+    pinned release, ``serve-local`` for a server the kernel starts on localhost (no internet).
+    Nothing here starts a viewer process: without a browser (nbclient, nbval, CI) the widget is
+    made and its data queued, and nothing is drawn.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``.rrd`` file, e.g. one written by :func:`to_rrd`.
+    width : int or "auto", optional
+        Width of the viewer in CSS pixels, in [100, 4000]; ``"auto"`` (default): the cell's width.
+    height : int or "auto", optional
+        Height in CSS pixels, in [100, 4000] (default 600); ``"auto"``: 16:9 of the width.
+
+    Returns
+    -------
+    rerun_notebook.Viewer
+        The widget (an ``ipywidgets`` DOM widget).
+
+    Raises
+    ------
+    ConfigError
+        ``path`` is not an existing file, or a size is out of range.
+    """
+    from .errors import ConfigError
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"path {str(p)!r}: no such recording file", arguments=("path",))
+    size = {"width": _viewer_size("width", width), "height": _viewer_size("height", height)}
+    import rerun_notebook
+
+    viewer = rerun_notebook.Viewer(**size)
+    viewer.send_rrd(p.read_bytes())
+    return viewer
