@@ -20,6 +20,7 @@ from .maps import Map
 
 __all__ = [
     "CellGrid",
+    "CellBlocker",
     "rasterise",
     "grow_square",
     "expand_along",
@@ -42,8 +43,71 @@ BYTES_PER_CELL = 26
 MAX_GRID_BYTES = 640 * 2**20
 
 
+class CellBlocker:
+    """The test of which closed grid cells no rectangle may contain.
+
+    A cell is blocked when its closed square leaves the workspace or meets an obstacle
+    inflated by ``clearance``; with a ``footprint`` radius (the vessel's hull,
+    :mod:`~mpcgraph_lib.footprint`), also when any of its points lies within that radius of
+    the workspace's edge or of an (inflated) obstacle, so that a disc of that radius about any
+    point of a free cell lies in free water (exact distances, no polygon approximation of
+    the buffer).  Shared by the sampling grid (:func:`rasterise`) and the repair phase's
+    refined grids, so that both block the same cells.
+
+    Parameters
+    ----------
+    m : Map
+        The map (workspace and obstacles in m).
+    clearance : float, optional
+        Obstacles are inflated by this distance in m first.
+    footprint : float, optional
+        Radius in m of the vessel's footprint (0: the centre only, the paper's setting).
+    """
+
+    def __init__(self, m: Map, clearance: float = 0.0, footprint: float = 0.0) -> None:
+        self.workspace = m.workspace
+        self.obstacles = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
+        self.footprint = float(footprint)
+        shapely.prepare(self.workspace)
+        if not self.obstacles.is_empty:
+            shapely.prepare(self.obstacles)
+        self.edge = m.workspace.boundary if self.footprint > 0 else None
+        if self.edge is not None:
+            shapely.prepare(self.edge)
+
+    def __call__(self, boxes: np.ndarray) -> np.ndarray:
+        """Whether each closed box (shapely ``box`` array, m) is blocked.
+
+        Parameters
+        ----------
+        boxes : ndarray of shapely Polygon
+            The cells' squares.
+
+        Returns
+        -------
+        bool ndarray of the same shape
+        """
+        out = ~shapely.covers(self.workspace, boxes)
+        if self.edge is not None:
+            out |= shapely.dwithin(self.edge, boxes, self.footprint)
+        if not self.obstacles.is_empty:
+            if self.footprint > 0:
+                out |= shapely.dwithin(self.obstacles, boxes, self.footprint)
+            else:
+                out |= shapely.intersects(self.obstacles, boxes)
+        return out
+
+
 def rasterise(
-    m: Map, nx: int, ny: int, x0: float, y0: float, dx: float, dy: float, clearance: float = 0.0
+    m: Map,
+    nx: int,
+    ny: int,
+    x0: float,
+    y0: float,
+    dx: float,
+    dy: float,
+    clearance: float = 0.0,
+    footprint: float = 0.0,
 ) -> np.ndarray:
     """Blocked cells of a grid laid over a map.
 
@@ -59,26 +123,24 @@ def rasterise(
         Cell sides in m.
     clearance : float, optional
         Obstacles are inflated by this distance in m first.
+    footprint : float, optional
+        The vessel's footprint radius in m: the free water is shrunk by it
+        (:class:`CellBlocker`); 0, the default, is the paper's setting.
 
     Returns
     -------
     (nx, ny) bool ndarray
-        True where the closed cell leaves the workspace or meets an (inflated) obstacle.
+        True where the closed cell leaves the workspace or meets an (inflated) obstacle, or
+        comes within ``footprint`` of either.
     """
-    obst = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
-    shapely.prepare(m.workspace)
-    if not obst.is_empty:
-        shapely.prepare(obst)
+    test = CellBlocker(m, clearance, footprint)
     blocked = np.empty((nx, ny), dtype=bool)
     jj = np.arange(ny)
     rows = max(1, RASTER_CHUNK_CELLS // max(1, ny))  # a few hundred bytes per box: bounded memory
     for i0 in range(0, nx, rows):
         ii = np.arange(i0, min(nx, i0 + rows))[:, None]
         boxes = shapely.box(x0 + ii * dx, y0 + jj * dy, x0 + (ii + 1) * dx, y0 + (jj + 1) * dy)
-        part = ~shapely.covers(m.workspace, boxes)
-        if not obst.is_empty:
-            part |= shapely.intersects(obst, boxes)
-        blocked[i0 : i0 + len(ii)] = part
+        blocked[i0 : i0 + len(ii)] = test(boxes)
     return blocked
 
 

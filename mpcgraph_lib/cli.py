@@ -287,9 +287,11 @@ def _with_solver(sc: Any, solver: str | None) -> Any:
 
 
 def _controlled_scenario(args: argparse.Namespace, method: str) -> Any:
-    """The scenario of ``run`` / ``montecarlo`` with ``--solver``, ``--no-repair`` and
-    ``--replan-error`` applied."""
+    """The scenario of ``run`` / ``montecarlo`` with ``--solver``, ``--no-repair``,
+    ``--footprint`` and ``--replan-error`` applied."""
     sc = _with_solver(_scenario_from_args(args), args.solver)
+    if args.footprint is not None:
+        sc = replace(sc, footprint=args.footprint)
     if args.no_repair:
         sc = replace(sc, graph=replace(sc.graph, repair=False))
     if args.replan_error is not None:
@@ -436,6 +438,14 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
         "--start", type=_point(3, optional_heading=True), default=None, help="start pose X,Y[,PSI] in m, m, rad (PSI 0)"
     )
     p.add_argument("--goal", type=_point(2), default=None, help="goal X,Y in m")
+    p.add_argument("--footprint", choices=("centre", "hull"), default=None, help=_FOOTPRINT_HELP)
+
+
+_FOOTPRINT_HELP = (
+    "what must stay in the water: hull (the free water shrunk by the hull's footprint radius, the hull tested "
+    "at every sample; default with --map/--vessel) or centre (the paper's setting; default of the built-in "
+    "scenarios); written into summary.json"
+)
 
 
 def _snr_db_option(p: argparse.ArgumentParser) -> None:

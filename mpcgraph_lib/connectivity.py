@@ -5,7 +5,8 @@ with two parts of one water body in different graph components (a narrow or diag
 passage where the nodes only touch, or no node at all).  The *repair phase* runs after it
 and makes the graph follow the water the vessel fits through:
 
-* the vessel's clearance need is a radius ``r = vessel_width / 2 + clearance`` (m); the *eroded
+* the vessel's clearance need is a radius ``r = vessel_width / 2 + clearance + footprint`` (m,
+  the footprint being the hull's radius, 0 in the paper's setting); the *eroded
   water* is the free water shrunk by ``r``, and each of its connected parts is a body of
   water the vessel's centre can cross;
 * within each such part, graph components are joined by a breadth-first search over the
@@ -37,7 +38,7 @@ import shapely
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
-from .cellgrid import RASTER_CHUNK_CELLS, CellGrid, expand_along, grow_square, overlap_pairs
+from .cellgrid import RASTER_CHUNK_CELLS, CellBlocker, CellGrid, expand_along, grow_square, overlap_pairs
 from .errors import ConfigError
 from .maps import Map
 from .resources import memory_available
@@ -217,12 +218,12 @@ class _Water:
         blocked: np.ndarray,
         parts: list[Any],
         clearance: float,
+        footprint: float = 0.0,
     ):
         self.m, self.parts, self.blocked = m, parts, blocked
         self.x0, self.y0 = origin
         self.d = d
-        self.obst = m.obstacles.buffer(clearance) if clearance > 0 else m.obstacles
-        shapely.prepare(self.obst)
+        self.blocks = CellBlocker(m, clearance, footprint)  # the sampling grid's own test
         self.ny = blocked.shape[1]
         self.touch, self.inside = [], []  # per part: flat base-cell ids (i * ny + j) meeting it; contained
         for p in parts:
@@ -263,11 +264,7 @@ class _Water:
         if k > 1:
             cand = np.flatnonzero(look & self.blocked.ravel())
             fi, fj = _sub_cells(*self.ij(cand), k)
-            b = _boxes(self.x0, self.y0, fd, fi, fj)
-            out = ~shapely.covered_by(b, self.m.workspace)
-            if not self.obst.is_empty:
-                out |= shapely.intersects(self.obst, b)
-            blocked[fi, fj] = out
+            blocked[fi, fj] = self.blocks(_boxes(self.x0, self.y0, fd, fi, fj))
         return blocked, meets
 
 
@@ -414,6 +411,7 @@ def repair_steps(
     clearance: float,
     seed: int,
     points: Sequence[Sequence[float]] = (),
+    footprint: float = 0.0,
 ) -> Iterator[RepairNode | RepairStats]:
     """The repair phase: join the components of each part of the eroded water, cover points.
 
@@ -432,13 +430,17 @@ def repair_steps(
     max_side : float
         Longest node side in m.
     radius : float
-        Clearance need r in m (vessel_width / 2 + clearance); must exceed ``clearance``.
+        Clearance need r in m (vessel_width / 2 + clearance + footprint); must exceed
+        ``clearance + footprint``.
     clearance : float
         Obstacle inflation of the rasterisation in m.
     seed : int
         Seed of the expansion sides of the new nodes.
     points : sequence of (x, y), optional
         Points in m that must lie in a node (start and goal).
+    footprint : float, optional
+        The vessel's footprint radius in m the sampling grid was rasterised with
+        (:class:`~mpcgraph_lib.cellgrid.CellBlocker`); refined grids block cells by the same test.
 
     Yields
     ------
@@ -453,9 +455,9 @@ def repair_steps(
     parts = eroded_water(m, radius)
     nodes = _Nodes(cells)
     nx, ny = blocked.shape
-    levels = _refinement_levels(max_side, cell_size, radius - clearance, nx * ny)
+    levels = _refinement_levels(max_side, cell_size, radius - clearance - footprint, nx * ny)
     pts = [np.asarray(p, dtype=float).reshape(2) for p in points]
-    water = _Water(m, origin, cell_size, blocked, parts, clearance)
+    water = _Water(m, origin, cell_size, blocked, parts, clearance, footprint)
     fine_blocked, meets = water.level(1)
     before = _split(nodes, (nx, ny), meets, ~blocked)
     narrowest: float | None = None

@@ -501,8 +501,13 @@ def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
     dx, dy = W / nx, H / ny
     max_side = cfg.max_side if cfg.max_side is not None else cfg.max_side_frac * max(W, H)
     check_graph_memory(nx, ny, (dx, dy), max_side, cfg.repair, delta)
-    cg = CellGrid(rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))
+    cg = CellGrid(rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance, cfg.footprint_radius))
     if cg.blocked.all():
+        if cfg.footprint_radius > 0:
+            raise MapError(
+                f"map {m.name!r}: the vessel's hull (footprint radius {cfg.footprint_radius:.3g} m) fits in no cell "
+                f"of the water at expansion step {delta:g} m: no place is that far from land and the workspace's edge"
+            )
         raise MapError(f"map {m.name!r}: no free cell at expansion step {delta:g} m (passages narrower than a cell?)")
     if not cg.any_free_square(cfg.min_side_cells // 2):  # no node could ever be seeded: sampling would never stop
         raise MapError(
@@ -628,16 +633,17 @@ def node_generation(
             cfg.clearance,
             seed,
             points,
+            footprint=cfg.footprint_radius,
         )
 
 
 def clearance_radius(config: GraphConfig, delta: float) -> float:
-    """The vessel's clearance need r = vessel_width / 2 + clearance in m (water is eroded by it).
+    """The vessel's clearance need r = vessel_width / 2 + clearance + footprint_radius in m (water is eroded by it).
 
     Parameters
     ----------
     config : GraphConfig
-        The settings (``vessel_width``, ``clearance``).
+        The settings (``vessel_width``, ``clearance``, ``footprint_radius``).
     delta : float
         The resolved expansion step in m (the width when ``config.vessel_width`` is ``None``).
 
@@ -645,7 +651,8 @@ def clearance_radius(config: GraphConfig, delta: float) -> float:
     -------
     float
     """
-    return (config.vessel_width if config.vessel_width is not None else delta) / 2 + config.clearance
+    width = config.vessel_width if config.vessel_width is not None else delta
+    return width / 2 + config.clearance + config.footprint_radius
 
 
 def build_graph(

@@ -82,7 +82,15 @@ class GraphConfig:
     vessel_width : float or None
         Width in m the vessel needs besides ``clearance`` on either side (its beam, or
         twice the NMPC's rectangle margin if that is larger); the clearance need is
-        ``vessel_width / 2 + clearance``.  ``None``: one expansion step ``delta``.
+        ``vessel_width / 2 + clearance + footprint_radius``.  ``None``: one expansion step
+        ``delta``.
+    footprint_radius : float
+        Radius in m of the vessel's footprint (:mod:`~mpcgraph_lib.footprint`): the free
+        water is shrunk by it before the rectangles are grown, so every point of every
+        rectangle lies at least this far from land and the workspace's edge, and the repair
+        phase's clearance need includes it.  0 (the default): the paper's setting, where
+        only the vessel's centre is kept in the water.  Set from the vessel by a scenario
+        whose ``footprint`` is ``"hull"``, not by a map's ``graph_defaults``.
     """
 
     pc: float = 0.99
@@ -96,6 +104,7 @@ class GraphConfig:
     max_samples: int = 2_000_000
     repair: bool = True
     vessel_width: float | None = None
+    footprint_radius: float = 0.0
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first setting of a wrong type or out of range.
@@ -103,7 +112,8 @@ class GraphConfig:
         Ranges (beyond them a graph is either meaningless or overflows): ``pc``, ``alpha`` in
         (0, 1); ``delta``, ``max_side`` (or ``None``) in [1e-6, 1e9] m; ``max_side_frac`` in
         (0, 1]; ``min_side_cells`` an odd integer in [1, 10001]; ``gamma`` in [0, 1e12] m^3;
-        ``clearance`` in [0, 1e9] m; ``max_samples`` an integer in [1, 1e9].
+        ``clearance`` and ``footprint_radius`` in [0, 1e9] m; ``max_samples`` an integer in
+        [1, 1e9].
         """
         for nm in ("pc", "alpha"):
             _check_real(nm, getattr(self, nm), 0.0, 1.0, "", open_low=True, open_high=True)
@@ -117,6 +127,7 @@ class GraphConfig:
             raise ConfigError(f"min_side_cells must be an odd positive integer, got {self.min_side_cells!r}")
         _check_real("gamma", self.gamma, 0.0, 1e12, " m^3")
         _check_real("clearance", self.clearance, 0.0, 1e9, " m")
+        _check_real("footprint_radius", self.footprint_radius, 0.0, 1e9, " m")
         _check_int("max_samples", self.max_samples, 1, 1_000_000_000)
         if not isinstance(self.repair, bool):
             raise ConfigError(f"repair must be true or false, got {self.repair!r}")

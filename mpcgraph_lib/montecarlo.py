@@ -40,7 +40,7 @@ import numpy as np
 from .errors import ConfigError
 from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
 from .interrupts import Interrupted, signals_interrupt
-from .scenarios import Scenario
+from .scenarios import Scenario, footprint_summary
 from .studyfolder import COLUMNS, ResultsAppender, StudyFolder, StudyLock, read_results
 
 __all__ = [
@@ -115,6 +115,9 @@ class StudyConfig:
 
         sc = self.scenario
         settings = {f.name: repr(getattr(sc, f.name)) for f in fields(sc) if f.name not in _NOT_SETTINGS}
+        for name, before in _ADDED_LATER.items():  # as every study had it before the field existed
+            if getattr(sc, name) == before:
+                del settings[name]
         return {
             "identity_form": IDENTITY_FORM,
             "scenario": sc.name,
@@ -158,7 +161,7 @@ class StudyConfig:
         if any(old[k] != v for k, v in plain.items()):
             return False
         # repr(scenario) ends with its last field, ", description='...')": compare all before it
-        now = repr(self.scenario)
+        now = _repr_before_added_fields(self.scenario)
         tail = f", description={self.scenario.description!r})"
         head = now[: -len(tail)] + ", description="
         rest = old["scenario_repr"][len(head) :] if isinstance(old["scenario_repr"], str) else ""
@@ -171,6 +174,17 @@ IDENTITY_FORM = 2
 #: Scenario fields that are not settings of a run: prose, and the files' names (their content
 #: is recorded instead).
 _NOT_SETTINGS = ("description", "map", "vessel")
+#: Scenario fields added after identity form 2, with the value every study had before: at that
+#: value they are left out of the identity, so that the studies written before still resume.
+_ADDED_LATER = {"footprint": "centre"}
+
+
+def _repr_before_added_fields(sc: Scenario) -> str:
+    """``repr(sc)`` as it read before the fields of :data:`_ADDED_LATER` (at their old value) existed."""
+    kept = (
+        f for f in fields(sc) if f.repr and not (f.name in _ADDED_LATER and getattr(sc, f.name) == _ADDED_LATER[f.name])
+    )
+    return f"{type(sc).__qualname__}({', '.join(f'{f.name}={getattr(sc, f.name)!r}' for f in kept)})"
 
 
 def _is_str_repr_then_paren(text: str) -> bool:
@@ -707,6 +721,7 @@ def summarize(
         "start": list(sc.start),
         "goal": list(sc.goal),
         "graph_seed": sc.graph_seed,
+        "footprint": footprint_summary(sc),
         "snr": cfg.snr,
         "snr_db": cfg.snr_db,
         "saturation_N": cfg.scenario.saturation,

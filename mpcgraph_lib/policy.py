@@ -146,13 +146,20 @@ class Policy:
         }
 
 
-def _goal_square(m: Map | None, goal: np.ndarray, side: float) -> np.ndarray:
-    """Goal square of the given side, or the largest smaller one that is obstacle-free (bisection)."""
+def _goal_square(m: Map | None, goal: np.ndarray, side: float, footprint: float = 0.0) -> np.ndarray:
+    """Goal square of the given side, or the largest smaller one that is obstacle-free (bisection).
+
+    With a ``footprint`` radius (m), every point of the square keeps that distance from land
+    and the workspace's edge, as the graph's rectangles do."""
     import shapely
 
     def free(h: float) -> bool:
         sq = shapely.box(goal[0] - h, goal[1] - h, goal[0] + h, goal[1] + h)
-        return m is None or (shapely.covered_by(sq, m.workspace) and not shapely.intersects(m.obstacles, sq))
+        if m is None:
+            return True
+        if footprint > 0:
+            return bool(_clearance(m, sq) > footprint)
+        return shapely.covered_by(sq, m.workspace) and not shapely.intersects(m.obstacles, sq)
 
     h = side / 2
     if not free(h):
@@ -164,6 +171,16 @@ def _goal_square(m: Map | None, goal: np.ndarray, side: float) -> np.ndarray:
             raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) has no obstacle-free square around it")
         h = lo
     return np.array([goal[0] - h, goal[1] - h, goal[0] + h, goal[1] + h])
+
+
+def _clearance(m: Map, geom: Any) -> float:
+    """Least distance in m from a geometry inside the workspace to land or the workspace's edge (0 if it leaves or meets them)."""
+    if not shapely.covered_by(geom, m.workspace) or shapely.intersects(m.obstacles, geom):
+        return 0.0
+    d = float(shapely.distance(m.workspace.boundary, geom))
+    if not m.obstacles.is_empty:
+        d = min(d, float(shapely.distance(m.obstacles, geom)))
+    return d
 
 
 def _solve(graph: NeighborhoodGraph, goal_rect: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
@@ -226,6 +243,7 @@ def plan(
     """
     start = np.asarray(start, dtype=float).reshape(2)
     goal = np.asarray(goal, dtype=float).reshape(2)
+    footprint = float(graph.params.get("footprint_radius", 0.0) or 0.0)
     for label, p in (("start", start), ("goal", goal)):
         if not np.all(np.isfinite(p)):
             raise PlanningError(f"{label} {tuple(p)} is not a finite point")
@@ -234,6 +252,11 @@ def plan(
                 raise PlanningError(f"{label} ({p[0]:g}, {p[1]:g}) is outside the workspace {m.bounds}")
             if m.in_obstacle(p[0], p[1]):
                 raise PlanningError(f"{label} ({p[0]:g}, {p[1]:g}) is inside an obstacle")
+            if footprint > 0 and (room := _clearance(m, shapely.Point(p[0], p[1]))) <= footprint:
+                raise PlanningError(
+                    f"{label} ({p[0]:g}, {p[1]:g}) is {room:.3g} m from land or the workspace's edge: the vessel's "
+                    f"hull (footprint radius {footprint:.3g} m) does not fit there"
+                )
     if graph.n_nodes == 0:
         raise PlanningError("the graph has no nodes")
     gamma = float(graph.params.get("gamma", 1.0))
@@ -244,7 +267,7 @@ def plan(
     side = goal_side if goal_side is not None else math.sqrt(np.mean(graph.areas()) / GOAL_AREA_RATIO)
     passes = 1 if goal_side is not None else 2
     for p in range(passes):
-        grect = _goal_square(m, goal, side)
+        grect = _goal_square(m, goal, side, footprint)
         dist, nxt = _solve(graph, grect, gamma)
         rects = np.vstack([graph.rects, grect[None, :]])
         inside = rects_containing(rects, start[0], start[1])

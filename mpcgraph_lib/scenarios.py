@@ -11,6 +11,12 @@
 
 A scenario is one frozen dataclass; :func:`get_scenario` returns it by name and
 :func:`custom_scenario` builds one for a user's map and vessel.
+
+What must stay in the water is the scenario's ``footprint`` (:mod:`~mpcgraph_lib.footprint`):
+the built-in scenarios keep the paper's setting, ``"centre"`` (the vessel's centre in the
+rectangle with its margin); a custom scenario defaults to ``"hull"`` (the free water shrunk
+by the hull's footprint radius, the hull polygon tested at every sample), whatever map it
+names.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ __all__ = [
     "SeedSpread",
     "median_graph_seed",
     "scenario_graph",
+    "footprint_summary",
 ]
 
 
@@ -75,6 +82,10 @@ class Scenario:
         Control intervals for which one noise draw is held (1: white at the sampling rate).
     trajectory : TrajectoryConfig
         Path, timing and recovery of the trajectory baseline (``--method trajectory``).
+    footprint : str
+        What must stay in the water (:mod:`~mpcgraph_lib.footprint`): ``"centre"`` (the
+        paper's setting, the default here and of the built-in scenarios) or ``"hull"`` (the
+        default of :func:`custom_scenario`).
     description : str
         Free text.
     """
@@ -93,9 +104,13 @@ class Scenario:
     noise_power: str = "pooled"
     noise_hold: int = 1
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    footprint: str = "centre"
     description: str = ""
 
     def __post_init__(self) -> None:
+        from .footprint import check_footprint
+
+        check_footprint(self.footprint)
         if isinstance(self.graph, dict):  # a dictionary of graph settings becomes typed overrides
             object.__setattr__(self, "graph", GraphOverrides.from_dict(self.graph))
         elif not isinstance(self.graph, GraphOverrides):
@@ -197,13 +212,17 @@ def custom_scenario(
     goal : (2,) tuple
         Goal point ``(x, y)`` in m.
     **overrides
-        Any other :class:`Scenario` field.
+        Any other :class:`Scenario` field; ``footprint`` defaults to ``"hull"`` (the hull
+        kept in the water, see :mod:`~mpcgraph_lib.footprint`), ``"centre"`` is the paper's
+        setting.
 
     Returns
     -------
     Scenario
     """
-    base = Scenario(name="custom", map=map_name, vessel=vessel_name, start=tuple(start), goal=tuple(goal))
+    base = Scenario(
+        name="custom", map=map_name, vessel=vessel_name, start=tuple(start), goal=tuple(goal), footprint="hull"
+    )
     return replace(base, **overrides)
 
 
@@ -327,8 +346,13 @@ def graph_config(scenario: Scenario) -> tuple[Any, Any]:
     """The map and graph settings of a scenario, as its missions use them.
 
     The map's settings (:func:`~mpcgraph_lib.graph.config_for_map`) with the vessel and the
-    scenario's ``graph`` overrides; the repair phase joins water the vessel fits: its beam,
-    or the NMPC's rectangle margin (m) on both sides if wider.
+    scenario's ``graph`` overrides.  With the ``"centre"`` footprint (the paper's setting) the
+    repair phase joins water the vessel fits: its beam, or the NMPC's rectangle margin (m) on
+    both sides if wider.  With ``"hull"``, the free water is shrunk by the hull's footprint
+    radius (``footprint_radius``, :func:`~mpcgraph_lib.footprint.footprint_radius`) before
+    the rectangles are grown, and the repair's clearance need is that radius plus the NMPC's
+    rectangle margin (the centre keeps the margin inside a rectangle; ``vessel_width`` is
+    twice the margin, the beam when the margin is 0).
 
     Parameters
     ----------
@@ -345,8 +369,40 @@ def graph_config(scenario: Scenario) -> tuple[Any, Any]:
 
     m = load_map(scenario.map)
     v = load_vessel(scenario.vessel)
-    need = {"vessel_width": max(v.beam, 2 * scenario.mpc.margin[0])}
+    need: dict[str, Any] = {"vessel_width": max(v.beam, 2 * scenario.mpc.margin[0])}
+    if scenario.footprint == "hull":
+        from .footprint import footprint_radius
+
+        margin = scenario.mpc.margin[0]
+        need = {
+            "vessel_width": 2 * margin if margin > 0 else v.beam,
+            "footprint_radius": footprint_radius(v.length, v.beam),
+        }
     return m, config_for_map(m, vessel=v, **{**need, **scenario.graph.as_dict()})
+
+
+def footprint_summary(scenario: Scenario, vessel: Vessel | None = None) -> dict[str, Any]:
+    """The ``footprint`` section of a ``summary.json``: the mode and its radius.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    vessel : Vessel, optional
+        The scenario's vessel, if loaded already (else it is loaded).
+
+    Returns
+    -------
+    dict
+        ``{"mode": "centre" | "hull", "radius_m": float}``: the hull's footprint radius in m
+        (the free water was shrunk by it), 0 for ``"centre"`` (only the centre is kept in it).
+    """
+    if scenario.footprint != "hull":
+        return {"mode": scenario.footprint, "radius_m": 0.0}
+    from .footprint import footprint_radius
+    from .vessels import load_vessel
+
+    v = vessel if vessel is not None else load_vessel(scenario.vessel)
+    return {"mode": "hull", "radius_m": footprint_radius(v.length, v.beam)}
 
 
 def scenario_graph(scenario: Scenario, seed: int | None = None) -> tuple[Any, Any, Any]:

@@ -11,7 +11,10 @@ switches to that node.  Recovery (Sec. V.A.2): if the vessel is outside its curr
 continues from the node with the lowest cost-to-go that contains it, with the same policy.
 Outcome: ``goal`` when in the goal node within ``goal_side / 2`` of the goal point;
 ``collision`` when the position is in an obstacle; ``left_workspace``; ``timeout`` after
-``t_max``; ``solver`` when the MPC fails for a whole horizon and no plan is left.
+``t_max``; ``solver`` when the MPC fails for a whole horizon and no plan is left.  With the
+scenario's ``footprint = "hull"`` (:mod:`~mpcgraph_lib.footprint`), ``collision`` and
+``left_workspace`` are tested with the hull polygon at the sample's pose instead of the
+position.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 
 from .codegen import NumpyFunction
 from .errors import ConfigError
+from .footprint import HullCheck
 from .graph import NeighborhoodGraph
 from .maps import Map
 from .mpc import MPCResult, NodeMPC, WarmStart
@@ -106,13 +110,24 @@ class Mission:
     plant: Any = field(repr=False)
 
     @functools.cached_property
+    def hull(self) -> HullCheck | None:
+        """The hull's outcome test when the scenario's footprint is ``"hull"``, else ``None``."""
+        if self.scenario.footprint != "hull":
+            return None
+        return HullCheck(self.map, self.vessel.length, self.vessel.beam)
+
+    @functools.cached_property
     def free_rects(self) -> np.ndarray:
         """Whether each policy rectangle, closed, lies in the workspace and meets no obstacle.
 
         Rectangles are unions of free grid cells (:mod:`~mpcgraph_lib.cellgrid`), so this holds
         for every node; it is checked here once, with the map's own geometry, so that the
         closed loop may skip the exact obstacle and workspace tests while the vessel is inside
-        its current node (:func:`_outcome`) without trusting the construction.
+        its current node (:func:`_outcome`) without trusting the construction.  With the hull
+        footprint, a rectangle counts as free when every point of it lies farther than the
+        footprint radius from land and the workspace's edge
+        (:meth:`~mpcgraph_lib.footprint.HullCheck.clear_rects`): the hull of a vessel whose
+        centre is inside is then in free water.
 
         Returns
         -------
@@ -120,6 +135,8 @@ class Mission:
         """
         import shapely
 
+        if self.hull is not None:
+            return self.hull.clear_rects(self.policy.rects)
         boxes = shapely.box(*np.asarray(self.policy.rects, dtype=float).T)
         return np.asarray(shapely.covers(self.map.workspace, boxes) & ~shapely.intersects(self.map.obstacles, boxes))
 
@@ -498,12 +515,16 @@ def _outcome(mission: Mission, x: np.ndarray, node: int) -> str | None:
     """The reason a run ends at state ``x`` before any control (non-finite, collision, outside), or None.
 
     Inside its current node (a rectangle checked free, :attr:`Mission.free_rects`) the position is
-    in the workspace and in no obstacle; elsewhere the map's exact tests decide."""
+    in the workspace and in no obstacle (with the hull footprint: the hull's disc is, and so the
+    hull); elsewhere the map's exact tests decide, on the hull polygon at the pose with the hull
+    footprint."""
     if not all(math.isfinite(v) for v in x.tolist()):
         return "solver"
     px, py = float(x[0]), float(x[1])
     if mission.free_rects[node] and _inside(mission.policy.rects[node], px, py):
         return None
+    if mission.hull is not None:
+        return mission.hull.outcome(px, py, float(x[2]))
     if mission.map.in_obstacle(px, py):
         return "collision"
     if not mission.map.in_workspace(px, py):
