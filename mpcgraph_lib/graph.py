@@ -51,6 +51,7 @@ from .graphconfig import (
     DerivedSettings,
     GraphConfig,
     GraphOverrides,
+    clearance_radius,
     config_for_map,
     derived_settings,
     required_failures,
@@ -635,24 +636,6 @@ def node_generation(
             points,
             footprint=cfg.footprint_radius,
         )
-
-
-def clearance_radius(config: GraphConfig, delta: float) -> float:
-    """The vessel's clearance need r = vessel_width / 2 + clearance + footprint_radius in m (water is eroded by it).
-
-    Parameters
-    ----------
-    config : GraphConfig
-        The settings (``vessel_width``, ``clearance``, ``footprint_radius``).
-    delta : float
-        The resolved expansion step in m (the width when ``config.vessel_width`` is ``None``).
-
-    Returns
-    -------
-    float
-    """
-    width = config.vessel_width if config.vessel_width is not None else delta
-    return width / 2 + config.clearance + config.footprint_radius
 
 
 def build_graph(

@@ -21,6 +21,7 @@ __all__ = [
     "GraphConfig",
     "GraphOverrides",
     "config_for_map",
+    "clearance_radius",
     "check_graph_defaults",
     "derived_settings",
     "DerivedSettings",
@@ -133,6 +134,24 @@ class GraphConfig:
             raise ConfigError(f"repair must be true or false, got {self.repair!r}")
         if self.vessel_width is not None:
             _check_real("vessel_width", self.vessel_width, 1e-6, 1e9, " m")
+
+
+def clearance_radius(config: GraphConfig, delta: float) -> float:
+    """The vessel's clearance need r = vessel_width / 2 + clearance + footprint_radius in m (water is eroded by it).
+
+    Parameters
+    ----------
+    config : GraphConfig
+        The settings (``vessel_width``, ``clearance``, ``footprint_radius``).
+    delta : float
+        The resolved expansion step in m (the width when ``config.vessel_width`` is ``None``).
+
+    Returns
+    -------
+    float
+    """
+    width = config.vessel_width if config.vessel_width is not None else delta
+    return width / 2 + config.clearance + config.footprint_radius
 
 
 @dataclass(frozen=True)
