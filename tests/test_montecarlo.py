@@ -542,7 +542,10 @@ def test_montecarlo_on_a_custom_map_start_and_goal_is_the_same_with_1_and_2_work
         [14.0, 4.0],
     )
     assert s["runs"] == 2 and s["workers"] == 2
-    assert s["footprint"] == {"mode": "hull", "radius_m": pytest.approx(0.6440, abs=1e-4)}  # a custom scenario's default
+    assert s["footprint"] == {
+        "mode": "hull",
+        "radius_m": pytest.approx(0.6440, abs=1e-4),
+    }  # a custom scenario's default
 
 
 # ---------------------------------------------------------------------------------------
