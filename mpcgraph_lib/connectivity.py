@@ -235,11 +235,13 @@ class _Water:
         """Cell indices ``(i, j)`` of flat base-cell ids."""
         return np.divmod(flat, self.ny)
 
-    def level(self, k: int) -> tuple[np.ndarray, list[np.ndarray]]:
+    def level(self, k: int) -> tuple[np.ndarray, list[tuple[Cells, np.ndarray]]]:
         """Blocked cells and, per part, the cells meeting it, on the grid refined by k.
 
         Only coarse cells that meet a part are looked at finely: a path of the repair runs
-        through cells meeting the eroded water, so the rest may stay coarse.
+        through cells meeting the eroded water, so the rest may stay coarse.  A part's cells
+        are a mask over its *window*, the cell range ``(i0, j0, i1, j1)`` of the cells meeting
+        it, so that the work on a part is in proportion to its extent, not to the grid's.
         """
         nx, ny = self.blocked.shape
         blocked = np.repeat(np.repeat(self.blocked, k, axis=0), k, axis=1)
@@ -247,19 +249,25 @@ class _Water:
         meets = []
         look = np.zeros(nx * ny, dtype=bool)
         for touch, inside in zip(self.touch, self.inside):
-            mask = np.zeros((nx * k, ny * k), dtype=bool)
-            fi, fj = _sub_cells(*self.ij(touch[inside]), k)
-            mask[fi, fj] = True
+            ti, tj = self.ij(touch)
+            if len(touch) == 0:
+                meets.append(((0, 0, 0, 0), np.zeros((0, 0), dtype=bool)))
+                continue
+            i0, j0 = int(ti.min()) * k, int(tj.min()) * k
+            win = (i0, j0, (int(ti.max()) + 1) * k, (int(tj.max()) + 1) * k)
+            mask = np.zeros((win[2] - i0, win[3] - j0), dtype=bool)
+            fi, fj = _sub_cells(ti[inside], tj[inside], k)
+            mask[fi - i0, fj - j0] = True
             if k == 1:
-                mask[self.ij(touch)] = True
+                mask[ti - i0, tj - j0] = True
             else:
                 mixed = touch[~inside]
                 fi, fj = _sub_cells(*self.ij(mixed), k)
                 hit = shapely.STRtree(_boxes(self.x0, self.y0, fd, fi, fj)).query(
                     self.parts[len(meets)], predicate="intersects"
                 )
-                mask[fi[hit], fj[hit]] = True
-            meets.append(mask)
+                mask[fi[hit] - i0, fj[hit] - j0] = True
+            meets.append((win, mask))
             look[touch] = True
         if k > 1:
             cand = np.flatnonzero(look & self.blocked.ravel())
@@ -296,19 +304,20 @@ class _Nodes:
         if self._node_at is not None:
             self._node_at[c[0] : c[2], c[1] : c[3]] = len(self.arr) - 1
 
-    def owner(self, shape: tuple[int, int]) -> np.ndarray:
-        """Per cell the component label of the nodes covering it (-1: none).
+    def owner(self, shape: tuple[int, int], window: Cells | None = None) -> np.ndarray:
+        """Per cell the component label of the nodes covering it (-1: none), in a window.
 
         Nodes that share a cell overlap with positive area, so they have one label: the label
         of the last node laid over a cell is the cell's.  Which node that is, is kept from call
-        to call (a new node is laid over it), so a call costs one array lookup, not a pass over
-        every node (the repair asks after every bridge).
+        to call (a new node is laid over it), so a call costs one array lookup over the window
+        (default the whole grid), not a pass over every node (the repair asks after every bridge).
         """
         if self._node_at is None or self._node_at.shape != tuple(shape):
             self._node_at = np.full(shape, -1, dtype=np.int64)
             for n, c in enumerate(self.arr):
                 self._node_at[c[0] : c[2], c[1] : c[3]] = n
-        return np.append(self.labels, -1)[self._node_at]
+        at = self._node_at if window is None else self._node_at[window[0] : window[2], window[1] : window[3]]
+        return np.append(self.labels, -1)[at]
 
 
 class _PathSearch:
@@ -391,12 +400,12 @@ def _rect(origin: tuple[float, float], d: tuple[float, float], c: Cells) -> np.n
     return np.array([x0 + c[0] * d[0], y0 + c[1] * d[1], x0 + c[2] * d[0], y0 + c[3] * d[1]])
 
 
-def _split(nodes: _Nodes, shape: tuple[int, int], meets: list[np.ndarray], free: np.ndarray) -> int:
+def _split(nodes: _Nodes, shape: tuple[int, int], meets: list[tuple[Cells, np.ndarray]], free: np.ndarray) -> int:
     """Number of graph components meeting the eroded water (cells that are free and meet a part)."""
-    own = nodes.owner(shape)
     labs: set[int] = set()
-    for mk in meets:
-        labs |= set(np.unique(own[mk & free & (own >= 0)]).tolist())
+    for (i0, j0, i1, j1), mk in meets:
+        own = nodes.owner(shape, (i0, j0, i1, j1))
+        labs |= set(np.unique(own[mk & free[i0:i1, j0:j1] & (own >= 0)]).tolist())
     return len(labs)
 
 
@@ -476,12 +485,13 @@ def repair_steps(
 
         unresolved = 0
         for pi, part in enumerate(parts):
-            adm = meets[pi] & ~fine_blocked
+            win, mk = meets[pi]  # the part's cells in its window: the work below is in proportion to it
+            adm = mk & ~fine_blocked[win[0] : win[2], win[1] : win[3]]
             inside = [p for p in pts if part.contains(shapely.Point(*p))]
             unresolved += yield from _cover(inside, nodes, grid, rng, max_cells, origin, d, k)
             search = _PathSearch(adm)
             while True:
-                own = nodes.owner(shape)
+                own = nodes.owner(shape, win)
                 counts = np.bincount(own[adm & (own >= 0)])  # cells of each component (label) in the part
                 if np.count_nonzero(counts) <= 1:
                     break
@@ -490,6 +500,7 @@ def repair_steps(
                 if path is None:
                     unresolved += 1
                     break
+                path = [(i + win[0], j + win[1]) for i, j in path]
                 width = _passage_width(m, path, origin, d, radius)
                 narrowest = width if narrowest is None else min(narrowest, width)
                 for c in _bridge(path, grid, rng, max_cells):
