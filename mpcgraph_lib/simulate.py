@@ -28,7 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from .codegen import NumpyFunction
-from .errors import ConfigError
+from .errors import ConfigError, PlanningError
 from .footprint import HullCheck
 from .graph import NeighborhoodGraph
 from .maps import Map
@@ -272,6 +272,7 @@ def prepare(scenario: Scenario) -> Mission:
     v = load_vessel(scenario.vessel)
     sx, sy, spsi = scenario.start
     pol = plan(g, (sx, sy), scenario.goal, m)
+    _check_goal_square(pol, scenario.mpc.margin[0], g.params.config.footprint_radius)
     Q, R = scenario.mpc.weights(v)
     term: TerminalIngredients | None = None
     reason = ""
@@ -294,6 +295,24 @@ def prepare(scenario: Scenario) -> Mission:
         terminal_reason=reason,
         mpc=mpc,
         plant=plant,
+    )
+
+
+def _check_goal_square(pol: Policy, margin: float, footprint: float) -> None:
+    """Refuse a goal square no wider than twice the NMPC's rectangle margin (m): the centre could not enter it.
+
+    The goal square shrinks near land (with the hull footprint, to keep the footprint radius
+    ``footprint`` (m) from it); the NMPC keeps the centre ``margin`` inside its node, so a
+    square of side ``2 margin`` or less would leave the vessel waiting at its edge until the
+    time limit.
+    """
+    if pol.goal_side > 2 * margin:
+        return
+    hull = f" (with the hull's footprint radius {footprint:.3g} m kept from land)" if footprint > 0 else ""
+    raise PlanningError(
+        f"goal ({pol.goal[0]:g}, {pol.goal[1]:g}): its goal square is {pol.goal_side:.3g} m wide{hull}, no wider "
+        f"than twice the NMPC's rectangle margin ({margin:g} m), so the vessel could not enter it; choose a goal "
+        "farther from land or a smaller margin"
     )
 
 

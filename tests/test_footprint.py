@@ -242,3 +242,16 @@ def test_the_footprint_option_is_checked_and_selectable(tmp_path, capsys):
     assert _controlled_scenario(args, "mpc-graph").footprint == "hull"
     args = build_parser().parse_args(["run", "--map", "m", "--vessel", "v", "--start", "1,2", "--goal", "3,4"])
     assert _controlled_scenario(args, "mpc-graph").footprint == "hull"
+
+
+def test_a_goal_square_narrower_than_the_margin_is_refused_and_earlier_results_stay(tmp_path, capsys):
+    """The differential scenario with the hull: its goal, 0.98 m from land, leaves a goal square of
+    0.62 m, narrower than twice the 0.4 m margin (the run timed out at its edge after 600 s).
+    Refused in one line naming the goal; an earlier result in ``--out`` (with ``--force``) untouched."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text('{"success": true}')
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    code = run(["run", "--scenario", "differential", "--footprint", "hull", "--out", str(out), "--force"])
+    assert_user_error(capsys, code, "goal (170, 100): its goal square is 0.618 m wide", "margin (0.4 m)")
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
