@@ -51,6 +51,7 @@ from .graphconfig import (
     DerivedSettings,
     GraphConfig,
     GraphOverrides,
+    clearance_radius,
     config_for_map,
     derived_settings,
     required_failures,
@@ -501,8 +502,13 @@ def _lay_grid(m: Map, cfg: GraphConfig) -> GridReady:
     dx, dy = W / nx, H / ny
     max_side = cfg.max_side if cfg.max_side is not None else cfg.max_side_frac * max(W, H)
     check_graph_memory(nx, ny, (dx, dy), max_side, cfg.repair, delta)
-    cg = CellGrid(rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance))
+    cg = CellGrid(rasterise(m, nx, ny, xmin, ymin, dx, dy, cfg.clearance, cfg.footprint_radius))
     if cg.blocked.all():
+        if cfg.footprint_radius > 0:
+            raise MapError(
+                f"map {m.name!r}: the vessel's hull (footprint radius {cfg.footprint_radius:.3g} m) fits in no cell "
+                f"of the water at expansion step {delta:g} m: no place is that far from land and the workspace's edge"
+            )
         raise MapError(f"map {m.name!r}: no free cell at expansion step {delta:g} m (passages narrower than a cell?)")
     if not cg.any_free_square(cfg.min_side_cells // 2):  # no node could ever be seeded: sampling would never stop
         raise MapError(
@@ -628,24 +634,8 @@ def node_generation(
             cfg.clearance,
             seed,
             points,
+            footprint=cfg.footprint_radius,
         )
-
-
-def clearance_radius(config: GraphConfig, delta: float) -> float:
-    """The vessel's clearance need r = vessel_width / 2 + clearance in m (water is eroded by it).
-
-    Parameters
-    ----------
-    config : GraphConfig
-        The settings (``vessel_width``, ``clearance``).
-    delta : float
-        The resolved expansion step in m (the width when ``config.vessel_width`` is ``None``).
-
-    Returns
-    -------
-    float
-    """
-    return (config.vessel_width if config.vessel_width is not None else delta) / 2 + config.clearance
 
 
 def build_graph(

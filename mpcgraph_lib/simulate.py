@@ -11,7 +11,10 @@ switches to that node.  Recovery (Sec. V.A.2): if the vessel is outside its curr
 continues from the node with the lowest cost-to-go that contains it, with the same policy.
 Outcome: ``goal`` when in the goal node within ``goal_side / 2`` of the goal point;
 ``collision`` when the position is in an obstacle; ``left_workspace``; ``timeout`` after
-``t_max``; ``solver`` when the MPC fails for a whole horizon and no plan is left.
+``t_max``; ``solver`` when the MPC fails for a whole horizon and no plan is left.  With the
+scenario's ``footprint = "hull"`` (:mod:`~mpcgraph_lib.footprint`), ``collision`` and
+``left_workspace`` are tested with the hull polygon at the sample's pose instead of the
+position.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from .codegen import NumpyFunction
-from .errors import ConfigError
+from .errors import ConfigError, PlanningError
+from .footprint import HullCheck
 from .graph import NeighborhoodGraph
 from .maps import Map
 from .mpc import MPCResult, NodeMPC, WarmStart
@@ -106,13 +110,24 @@ class Mission:
     plant: Any = field(repr=False)
 
     @functools.cached_property
+    def hull(self) -> HullCheck | None:
+        """The hull's outcome test when the scenario's footprint is ``"hull"``, else ``None``."""
+        if self.scenario.footprint != "hull":
+            return None
+        return HullCheck(self.map, self.vessel.length, self.vessel.beam)
+
+    @functools.cached_property
     def free_rects(self) -> np.ndarray:
         """Whether each policy rectangle, closed, lies in the workspace and meets no obstacle.
 
         Rectangles are unions of free grid cells (:mod:`~mpcgraph_lib.cellgrid`), so this holds
         for every node; it is checked here once, with the map's own geometry, so that the
         closed loop may skip the exact obstacle and workspace tests while the vessel is inside
-        its current node (:func:`_outcome`) without trusting the construction.
+        its current node (:func:`_outcome`) without trusting the construction.  With the hull
+        footprint, a rectangle counts as free when every point of it lies farther than the
+        footprint radius from land and the workspace's edge
+        (:meth:`~mpcgraph_lib.footprint.HullCheck.clear_rects`): the hull of a vessel whose
+        centre is inside is then in free water.
 
         Returns
         -------
@@ -120,6 +135,8 @@ class Mission:
         """
         import shapely
 
+        if self.hull is not None:
+            return self.hull.clear_rects(self.policy.rects)
         boxes = shapely.box(*np.asarray(self.policy.rects, dtype=float).T)
         return np.asarray(shapely.covers(self.map.workspace, boxes) & ~shapely.intersects(self.map.obstacles, boxes))
 
@@ -258,6 +275,7 @@ def prepare(scenario: Scenario) -> Mission:
     v = load_vessel(scenario.vessel)
     sx, sy, spsi = scenario.start
     pol = plan(g, (sx, sy), scenario.goal, m)
+    _check_goal_square(pol, scenario.mpc.margin[0], g.params.config.footprint_radius)
     Q, R = scenario.mpc.weights(v)
     term: TerminalIngredients | None = None
     reason = ""
@@ -280,6 +298,24 @@ def prepare(scenario: Scenario) -> Mission:
         terminal_reason=reason,
         mpc=mpc,
         plant=plant,
+    )
+
+
+def _check_goal_square(pol: Policy, margin: float, footprint: float) -> None:
+    """Refuse a goal square no wider than twice the NMPC's rectangle margin (m): the centre could not enter it.
+
+    The goal square shrinks near land (with the hull footprint, to keep the footprint radius
+    ``footprint`` (m) from it); the NMPC keeps the centre ``margin`` inside its node, so a
+    square of side ``2 margin`` or less would leave the vessel waiting at its edge until the
+    time limit.
+    """
+    if pol.goal_side > 2 * margin:
+        return
+    hull = f" (with the hull's footprint radius {footprint:.3g} m kept from land)" if footprint > 0 else ""
+    raise PlanningError(
+        f"goal ({pol.goal[0]:g}, {pol.goal[1]:g}): its goal square is {pol.goal_side:.3g} m wide{hull}, no wider "
+        f"than twice the NMPC's rectangle margin ({margin:g} m), so the vessel could not enter it; choose a goal "
+        "farther from land or a smaller margin"
     )
 
 
@@ -503,12 +539,16 @@ def _outcome(mission: Mission, x: np.ndarray, node: int) -> str | None:
     """The reason a run ends at state ``x`` before any control (non-finite, collision, outside), or None.
 
     Inside its current node (a rectangle checked free, :attr:`Mission.free_rects`) the position is
-    in the workspace and in no obstacle; elsewhere the map's exact tests decide."""
+    in the workspace and in no obstacle (with the hull footprint: the hull's disc is, and so the
+    hull); elsewhere the map's exact tests decide, on the hull polygon at the pose with the hull
+    footprint."""
     if not all(math.isfinite(v) for v in x.tolist()):
         return "solver"
     px, py = float(x[0]), float(x[1])
     if mission.free_rects[node] and _inside(mission.policy.rects[node], px, py):
         return None
+    if mission.hull is not None:
+        return mission.hull.outcome(px, py, float(x[2]))
     if mission.map.in_obstacle(px, py):
         return "collision"
     if not mission.map.in_workspace(px, py):
