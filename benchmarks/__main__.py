@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import json
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -310,6 +311,12 @@ def mc_table(runs: int, diff_runs: int) -> dict:
     return res
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its finished children (a study's pool workers)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def recording_table(runs: int, diff_runs: int) -> dict:
     """Issue 22: a study's wall time with each ``record`` mode against ``"none"`` on the same seeds,
     in this process one after the other (after a warm-up of the compiled-code caches), and what
@@ -320,13 +327,15 @@ def recording_table(runs: int, diff_runs: int) -> dict:
         cfg = montecarlo.StudyConfig(scenarios.get_scenario(name), snr=snr)
         with tempfile.TemporaryDirectory() as d:
             montecarlo.run_many(cfg, 1, Path(d) / "mc", workers=1, progress=False, record="none")
-        walls = {}
+        walls, cpus = {}, {}
         for record in ("none", "failures", "all"):
             with tempfile.TemporaryDirectory() as d:
                 out = Path(d) / "mc"
+                c0 = _cpu_s()
                 t0 = time.perf_counter()
                 s = montecarlo.run_many(cfg, n, out, progress=False, record=record)
                 walls[record] = time.perf_counter() - t0
+                cpus[record] = _cpu_s() - c0
                 runs_mb = (
                     sum(p.stat().st_size for p in (out / "runs").glob("*.rrd")) / 1e6
                     if (out / "runs").is_dir()
@@ -342,6 +351,8 @@ def recording_table(runs: int, diff_runs: int) -> dict:
                     "failures": s["runs"] - s["successes"],
                     "wall_s": walls[record],
                     "ratio_to_none": walls[record] / walls["none"],
+                    "cpu_s": cpus[record],
+                    "cpu_ratio_to_none": cpus[record] / cpus["none"],
                     "study_rrd_MB": study_mb,
                     "runs_rrd_MB": runs_mb,
                 }
@@ -413,6 +424,18 @@ def check_targets(results: dict) -> list[dict]:
     return rows
 
 
+def print_recording(results: dict) -> None:
+    if "recording" in results:
+        print("\nStudy recordings (issue 22): wall time against record='none' on the same seeds, in one run")
+        for r in results["recording"]["rows"]:
+            print(
+                f"  {r['scenario']:16s} SNR {r['snr']:<5g} {r['runs']:3d} runs ({r['failures']:3d} failed) "
+                f"record={r['record']:9s} wall {r['wall_s']:7.1f} s x{r['ratio_to_none']:.3f}, "
+                f"CPU {r['cpu_s']:7.1f} s x{r['cpu_ratio_to_none']:.3f}  "
+                f"study.rrd {r['study_rrd_MB']:6.2f} MB  runs/ {r['runs_rrd_MB']:7.2f} MB"
+            )
+
+
 def print_results(results: dict) -> None:
     print("\nNMPC per step (closed-loop nominal missions; ratios against warm-started IPOPT in this process)")
     print(
@@ -474,14 +497,7 @@ def print_results(results: dict) -> None:
         )
     for path in RTI_PATHS:
         print(f"  two 1000-run studies with {path}: projected {mc[f'projected_two_studies_s[{path}]'] / 60:.1f} min")
-    if "recording" in results:
-        print("\nStudy recordings (issue 22): wall time against record='none' on the same seeds, in one run")
-        for r in results["recording"]["rows"]:
-            print(
-                f"  {r['scenario']:16s} SNR {r['snr']:<5g} {r['runs']:3d} runs ({r['failures']:3d} failed) "
-                f"record={r['record']:9s} {r['wall_s']:7.1f} s  x{r['ratio_to_none']:.3f}  "
-                f"study.rrd {r['study_rrd_MB']:6.2f} MB  runs/ {r['runs_rrd_MB']:7.2f} MB"
-            )
+    print_recording(results)
     print("\nTargets (issue 14)")
     for t in results["targets"]:
         flag = "n/a " if t["met"] is None else "met " if t["met"] else "MISS"
@@ -527,8 +543,13 @@ def main() -> None:
         results[key] = sections[key]()
         write_json_atomic(out, results)  # what is measured so far, should a later section fail
     results["machine"]["load_after"] = list(os.getloadavg())
-    results["targets"] = check_targets(results)
-    print_results(results)
+    missing = [k for k in sections if k not in results]
+    if missing:  # --only on a results.json without them: no targets, only what was measured
+        print(f"sections never measured: {', '.join(missing)} (run without --only for the targets)")
+        print_recording(results)
+    else:
+        results["targets"] = check_targets(results)
+        print_results(results)
     write_json_atomic(out, results)
     print("wrote benchmarks/results.json")
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import math
 import os
 import re
 import signal
@@ -45,10 +44,21 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .files import prepare_out_dir, write_bytes_atomic, write_json_atomic, write_npy_atomic
+from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
 from .interrupts import Interrupted, signals_interrupt
+from .rates import rate_text, wilson_interval
 from .scenarios import Scenario, footprint_summary
-from .studyfolder import COLUMNS, RECORD_MODES, ResultsAppender, StudyFolder, StudyLock, read_results
+from .studyfolder import (
+    COLUMNS,
+    RECORD_MODES,
+    TRAJECTORY_STRIDE,
+    ResultsAppender,
+    StudyFolder,
+    StudyLock,
+    path_times,
+    read_results,
+)
+from .studyrecording import check_record, check_same_run, save_run_recordings, write_study_recording
 
 __all__ = [
     "COLUMNS",
@@ -68,8 +78,6 @@ __all__ = [
     "path_times",
 ]
 
-#: Keep every k-th position of a run's path in ``trajectories/`` (every one with ``record="full"``).
-TRAJECTORY_STRIDE = 5
 
 #: Most runs in one study: the finished rows are held in memory (about 1 kB each) and every
 #: run leaves a trajectory file (about 2 kB), so 10^5 runs need about 0.1 GB and 0.2 GB.
@@ -209,63 +217,11 @@ def _is_str_repr_then_paren(text: str) -> bool:
         return False
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion.
-
-    Parameters
-    ----------
-    successes : int
-        Number of successes.
-    n : int
-        Number of trials (> 0).
-    z : float, optional
-        Normal quantile (default: 95 %).
-
-    Returns
-    -------
-    (float, float)
-        Lower and upper bound of the interval (always containing ``successes / n``).
-
-    Raises
-    ------
-    ConfigError
-        ``n <= 0`` or ``successes`` outside ``0 .. n``.
-    """
-    if n <= 0:
-        raise ConfigError(f"need at least one run for an interval, got n = {n!r}")
-    if not 0 <= successes <= n:
-        raise ConfigError(f"successes must be between 0 and n = {n}, got {successes!r}")
-    p = successes / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    # exactly 0 at 0/n and 1 at n/n (rounding would leave 1e-17 there and exclude the rate)
-    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
-
-
 # ---------------------------------------------------------------------------------------
 # the work of one seed (runs in a worker process)
 
 _MISSIONS: dict[str, Any] = {}
 _BASELINES: dict[str, Any] = {}
-
-
-def rate_text(successes: int, n: int) -> str:
-    """A success rate as reported in the tables: ``k/n = r % [lo, hi]`` (95 % Wilson, in %).
-
-    Parameters
-    ----------
-    successes : int
-        Runs that reached the goal.
-    n : int
-        Runs (> 0).
-
-    Returns
-    -------
-    str
-    """
-    lo, hi = wilson_interval(successes, n)
-    return f"{successes}/{n} = {100 * successes / n:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
 def run_one_seed(
@@ -340,45 +296,6 @@ def run_one_seed(
         "max_abs_applied_N": round(float(np.max(np.abs(run.F_applied))) if run.steps else 0.0, 6),
         "effort_N2s": round(float(scenario.mpc.dt * np.sum(run.F_cmd**2)), 6),
     }
-
-
-def check_record(record: Any) -> str:
-    """``record`` if it is one of :data:`RECORD_MODES`, else a one-line :class:`ConfigError`.
-
-    Parameters
-    ----------
-    record : Any
-
-    Returns
-    -------
-    str
-    """
-    if not isinstance(record, str) or record not in RECORD_MODES:
-        raise ConfigError(f"record must be one of {', '.join(RECORD_MODES)}, got {record!r}", arguments=("record",))
-    return record
-
-
-def path_times(n_points: int, steps: int, dt: float) -> np.ndarray:
-    """The times of the points of a path of ``trajectories/`` (its last point is where the run ended).
-
-    Parameters
-    ----------
-    n_points : int
-        Points of the path.
-    steps : int
-        Control steps of the run.
-    dt : float
-        Sample time in s.
-
-    Returns
-    -------
-    (n_points,) ndarray
-        Times in s.
-    """
-    stride = 1 if n_points == steps + 2 else TRAJECTORY_STRIDE
-    t = np.minimum(np.arange(n_points) * stride, steps) * dt
-    t[-1] = steps * dt
-    return t
 
 
 # ---------------------------------------------------------------------------------------
@@ -730,11 +647,11 @@ def _run_missing(
             seed = row["seed"]
             if seed in done:  # run again for its recording
                 if "rrd" in row and not folder.run_recording(seed).exists():
-                    _check_same_run(done[seed], row, note)
-                    _save_recordings(folder, row)
+                    check_same_run(done[seed], row, note)
+                    save_run_recordings(folder, row)
                 continue
             write_npy_atomic(folder.trajectory_file(seed), row.pop("path"))
-            _save_recordings(folder, row)
+            save_run_recordings(folder, row)
             app.add(row)
             done[seed] = row
             bar.update(bool(row["success"]))
@@ -743,97 +660,6 @@ def _run_missing(
         app.close()
         folder.remove_temporaries()  # a write a signal cut short (its rename never came)
     return time.perf_counter() - t0, info.get("workers", n_workers), notes
-
-
-def _save_recordings(folder: StudyFolder, row: dict[str, Any]) -> None:
-    """Write a finished run's recovery places and its recording (both popped from ``row``), atomically."""
-    rec_xy, rrd = row.pop("recovery_xy", None), row.pop("rrd", None)
-    row.pop("path", None)
-    if rec_xy is not None and len(rec_xy):
-        write_npy_atomic(folder.recoveries_file(row["seed"]), rec_xy)
-    if rrd is not None:
-        folder.ensure_runs_folder()
-        write_bytes_atomic(folder.run_recording(row["seed"]), rrd)
-
-
-def _check_same_run(old: dict[str, Any], new: dict[str, Any], note: Callable[[str], None]) -> None:
-    """Note it when a run made again for its recording does not end as it did (it always should)."""
-    keys = ("success", "reason", "steps", "recoveries")
-    if any(str(old[k]) != str(new[k]) for k in keys):
-        note(
-            f"seed {new['seed']}: run again for its recording, it ended otherwise "
-            f"({', '.join(f'{k} {old[k]} -> {new[k]}' for k in keys)}); results.csv keeps the first"
-        )
-
-
-def write_study_recording(folder: StudyFolder, cfg: StudyConfig, done: dict[int, dict[str, Any]]) -> Path:
-    """Write ``study.rrd`` from the study folder: the map, graph and route, and every finished run.
-
-    Parameters
-    ----------
-    folder : StudyFolder
-    cfg : StudyConfig
-    done : dict
-        Row by seed (the runs drawn, in seed order; those without a path file are left out).
-
-    Returns
-    -------
-    pathlib.Path
-        ``study.rrd``.
-    """
-    from .policy import plan
-    from .recording import study_rrd_bytes
-    from .scenarios import scenario_graph
-
-    sc = cfg.scenario
-    m, _, g = scenario_graph(sc)
-    pol = plan(g, sc.start[:2], sc.goal, m)
-    runs = []
-    for s in sorted(done):
-        r, f = done[s], folder.trajectory_file(s)
-        if not f.exists():
-            continue
-        xy = np.load(f)
-        ev = folder.recoveries_file(s)
-        runs.append(
-            {
-                "seed": s,
-                "reason": r["reason"],
-                "sim_time_s": float(r["sim_time_s"]),
-                "effort_N2s": float(r["effort_N2s"]),
-                "t": path_times(len(xy), int(r["steps"]), sc.mpc.dt),
-                "xy": xy,
-                "recoveries": np.load(ev) if ev.exists() else np.zeros((0, 3)),
-            }
-        )
-    data = study_rrd_bytes(m, g, pol, runs, _study_text(cfg, runs), _study_id(cfg))
-    return write_bytes_atomic(folder.recording, data)
-
-
-def _study_id(cfg: StudyConfig) -> str:
-    digest = hashlib.sha1(json.dumps(cfg.identity(), sort_keys=True).encode()).hexdigest()[:12]
-    return f"{cfg.scenario.name}-{cfg.method}-study-{digest}"
-
-
-def _study_text(cfg: StudyConfig, runs: list[dict[str, Any]]) -> str:
-    """The study's text panel: settings, success rate, failures with their recordings."""
-    n = len(runs)
-    k = sum(r["reason"] == "goal" for r in runs)
-    lines = [
-        f"# Monte Carlo study: {cfg.scenario.name} ({cfg.method})",
-        "",
-        f"* noise: SNR {cfg.snr}{' dB' if cfg.snr_db else ''}, seeds {cfg.seed_base}..; solver {cfg.scenario.mpc.solver}",
-        f"* reached the goal: {rate_text(k, n) if n else 'no run finished'}",
-    ]
-    failed = [r for r in runs if r["reason"] != "goal"]
-    if failed:
-        lines += ["", "| seed | outcome | ended at [s] | recording |", "|---:|---|---:|---|"]
-        lines += [
-            f"| {r['seed']} | {r['reason']} | {r['sim_time_s']:.1f} | runs/{r['seed']}.rrd |" for r in failed[:200]
-        ]
-        if len(failed) > 200:
-            lines.append(f"| … | {len(failed) - 200} more in results.csv | | |")
-    return "\n".join(lines) + "\n"
 
 
 def _finish(

@@ -390,7 +390,13 @@ def study_blueprint() -> Any:
 
 
 def study_rrd_bytes(
-    m: Any, graph: Any, policy: Any, runs: list[dict[str, Any]], summary: str, recording_id: str
+    m: Any,
+    graph: Any,
+    policy: Any,
+    runs: list[dict[str, Any]],
+    wilson: np.ndarray,
+    summary: str,
+    recording_id: str,
 ) -> bytes:
     """A whole study as the bytes of one ``.rrd`` file: the map, graph and route once, every run as
     its own entity.
@@ -420,6 +426,8 @@ def study_rrd_bytes(
         One per run, in seed order: ``seed``, ``reason`` (an outcome), ``sim_time_s`` (s),
         ``effort_N2s`` (N² s), ``t`` ((k,) times in s of the path's points), ``xy`` ((k, 2)
         positions in m) and ``recoveries`` ((n, 3) rows ``[t, x, y]`` in s and m).
+    wilson : (len(runs), 2) ndarray
+        The 95 % Wilson interval (fractions) of the success rate after each run.
     summary : str
         Markdown for the ``description`` entity.
     recording_id : str
@@ -465,17 +473,15 @@ def study_rrd_bytes(
                     rr.Points2D(xy[-1:], colors=color, radii=2.5 * radius, labels=f"{r['seed']}: {r['reason']}"),
                 )
                 rec.reset_time()
-        _log_study_plots(rec, runs)
+        _log_study_plots(rec, runs, np.asarray(wilson, dtype=float).reshape(-1, 2))
         data = stream.read(flush=True)
     finally:
         rec.disconnect()
     return data or b""
 
 
-def _log_study_plots(rec: Any, runs: list[dict[str, Any]]) -> None:
+def _log_study_plots(rec: Any, runs: list[dict[str, Any]], bounds: np.ndarray) -> None:
     import rerun as rr
-
-    from .montecarlo import wilson_interval
 
     n = len(runs)
     if not n:
@@ -483,7 +489,6 @@ def _log_study_plots(rec: Any, runs: list[dict[str, Any]]) -> None:
     ok = np.array([r["reason"] == "goal" for r in runs])
     idx = [rr.TimeColumn("run", sequence=np.arange(1, n + 1))]
     k = np.cumsum(ok)
-    bounds = np.array([wilson_interval(int(k[i]), i + 1) for i in range(n)])
     for name, values in (
         ("rate", 100 * k / np.arange(1, n + 1)),
         ("wilson_lo", 100 * bounds[:, 0]),

@@ -21,12 +21,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import ConfigError
 from .files import write_all, write_json_atomic, write_text_atomic
 
 __all__ = [
     "COLUMNS",
     "RECORD_MODES",
+    "TRAJECTORY_STRIDE",
+    "path_times",
     "format_row",
     "read_results",
     "rewrite_results",
@@ -56,6 +60,9 @@ COLUMNS = (
 #: recording of every run that missed the goal); ``"all"`` (every run's full recording);
 #: ``"full"`` (as ``"all"``, and ``study.rrd`` with every sample instead of 2 Hz).
 RECORD_MODES = ("none", "failures", "all", "full")
+
+#: Keep every k-th position of a run's path in ``trajectories/`` (every one with ``record="full"``).
+TRAJECTORY_STRIDE = 5
 
 
 def format_row(row: dict[str, Any]) -> str:
@@ -451,3 +458,26 @@ def _remove_temporaries(folder: Path) -> None:
     if folder.is_dir():
         for q in folder.glob(".*.tmp"):
             q.unlink(missing_ok=True)
+
+
+def path_times(n_points: int, steps: int, dt: float) -> np.ndarray:
+    """The times of the points of a path of ``trajectories/`` (its last point is where the run ended).
+
+    Parameters
+    ----------
+    n_points : int
+        Points of the path.
+    steps : int
+        Control steps of the run.
+    dt : float
+        Sample time in s.
+
+    Returns
+    -------
+    (n_points,) ndarray
+        Times in s.
+    """
+    stride = 1 if n_points == steps + 2 else TRAJECTORY_STRIDE
+    t = np.minimum(np.arange(n_points) * stride, steps) * dt
+    t[-1] = steps * dt
+    return t
