@@ -64,7 +64,37 @@ class HpipmSettings:
         Start each QP's interior-point method from the multipliers and slacks where the last
         QP ended (the previous SQP iteration, or the previous sample), the primal step at 0.
     mu0 : float
-        HPIPM's initial barrier parameter (0: its default).
+        HPIPM's initial barrier parameter (0: its default; used by cold starts only).
+    shift_duals : bool
+        Shift the run's QP state (the previous sample's last QP) by one stage before the first
+        QP of a sample, as the primal iterate is shifted (stage ``k`` starts from the previous
+        stage ``k + 1``; the last two stages keep their own); ``False``: unshifted.
+    hot_start : bool
+        With ``warm_start``, HPIPM's hot start (``warm_start = 3``: the multipliers and slacks
+        used as they are) instead of its warm start (``2``: clipped from below first).
+    split_step, abs_form, pred_corr, cond_pred_corr, t0_init : int
+        HPIPM's interior-point options of those names (negative: the mode's default).
+    lam0_min, t0_min, reg_prim : float
+        HPIPM's options of those names (0: the mode's default; this HPIPM's warm start ignores
+        ``lam0_min`` and ``t0_min``).
+    warm_mu : float
+        With ``warm_start``: > 0 recentres the warm start instead of HPIPM's own warm start
+        (which raises every multiplier and slack to at least 0.1: for the soft bounds' slacks,
+        whose multipliers are near ``soft_l1``, products near 100): of each multiplier-slack pair
+        whose product is below ``warm_mu`` the smaller is raised to make it ``warm_mu``, and
+        HPIPM hot-starts from there (``warm_start = 3``); 0: HPIPM's warm start.
+    warm_cap : float
+        With ``warm_start`` (and ``warm_mu`` 0): > 0 applies HPIPM's warm-start rule (multipliers
+        and slacks raised to at least 0.1) except that a pair whose smaller member was below 0.1
+        is raised only up to a product of ``warm_cap``, then hot-starts; 0: HPIPM's warm start.
+    warm_slacks : bool
+        With ``warm_start``: the constraint slacks of the warm start recomputed for the new QP at
+        its primal start (the iterate: each bound's distance, plus the soft slack), the
+        multipliers kept; ``False``: the last QP's slacks as they are.
+    warm_costates : bool
+        With ``warm_start``: the dynamics multipliers of the warm start recomputed for the new QP
+        by the adjoint recursion from its bound multipliers (the states' stationarity rows zero
+        at the primal start); ``False``: the last QP's.
     """
 
     mode: str = "speed"
@@ -76,12 +106,29 @@ class HpipmSettings:
     robust_iter_max: int = 300
     warm_start: bool = True
     mu0: float = 0.0
+    shift_duals: bool = False
+    hot_start: bool = False
+    split_step: int = -1
+    lam0_min: float = 0.0
+    t0_min: float = 0.0
+    abs_form: int = -1
+    pred_corr: int = -1
+    cond_pred_corr: int = -1
+    reg_prim: float = 0.0
+    t0_init: int = -1
+    warm_mu: float = 0.0
+    warm_cap: float = 0.0
+    warm_slacks: bool = False
+    warm_costates: bool = False
 
     def vector(self) -> np.ndarray:
         """The settings in ``mpc_create``'s order."""
         return np.array(
             [MODES[self.mode], self.iter_max, self.tol_stat, self.tol_eq, self.tol_ineq, self.tol_comp,
-             self.robust_iter_max, 2 if self.warm_start else 0, self.mu0],
+             self.robust_iter_max, (3 if self.hot_start else 2) if self.warm_start else 0, self.mu0,
+             int(self.shift_duals), self.split_step, self.lam0_min, self.t0_min, self.abs_form, self.pred_corr,
+             self.cond_pred_corr, self.reg_prim, self.t0_init, self.warm_mu,
+             self.warm_cap, int(self.warm_slacks), int(self.warm_costates)],
             dtype=float,
         )  # fmt: skip
 
@@ -244,6 +291,8 @@ class HpipmStep:
         self._lib.mpc_state_size.restype = ctypes.c_int
         self._lib.mpc_step.restype = ctypes.c_int
         self._lib.mpc_free.argtypes = [ctypes.c_void_p]
+        self._lib.mpc_last_stat.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
+        self._lib.mpc_last_stat.restype = ctypes.c_int
         vec = self.settings.vector()
         self._ctx = self._lib.mpc_create(vec.ctypes.data)
         if not self._ctx:
@@ -252,6 +301,20 @@ class HpipmStep:
         self.info = np.zeros(7)
         #: size of the QP state that carries the dual warm start from one sample to the next
         self.state_size = int(self._lib.mpc_state_size(self._ctx))
+
+    def last_stat(self) -> np.ndarray:
+        """HPIPM's convergence statistics of the last QP solved in the configured mode (a diagnostic).
+
+        Returns
+        -------
+        (iterations + 1, stat_m) ndarray
+            One row per interior-point iteration, HPIPM's columns (``alpha_aff, mu_aff, sigma,
+            alpha_prim, alpha_dual, mu, res_stat, res_eq, res_ineq, res_comp``, ...).
+        """
+        buf = np.zeros(64 * 400)
+        it = ctypes.c_int(0)
+        m = int(self._lib.mpc_last_stat(self._ctx, buf.ctypes.data, buf.size, ctypes.byref(it)))
+        return buf[: m * (it.value + 1)].reshape(it.value + 1, m) if m else np.zeros((0, 0))
 
     def __del__(self) -> None:
         if getattr(self, "_ctx", None):

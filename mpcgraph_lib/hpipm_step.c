@@ -15,6 +15,7 @@
 #include "hpipm_d_ocp_qp_dim.h"
 #include "hpipm_d_ocp_qp_ipm.h"
 #include "hpipm_d_ocp_qp_sol.h"
+#include "hpipm_d_ocp_qp_res.h"
 #include "blasfeo_d_aux.h"
 
 #define NXS 6
@@ -46,6 +47,13 @@ typedef struct {
   double m_w[MERIT_SZ_W + 1];
   double m_J, m_gap, m_s[NS * NB + NT];
   int warm, solved; /* dual warm start configured; the solution holds a QP's multipliers */
+  int shift;        /* shift the caller's QP state by one stage before the first QP of a sample */
+  int *shift_src;   /* index map of that shift over the state buffer (n_state entries) */
+  double *shifted;  /* the shifted state */
+  double warm_mu;   /* > 0: recentre the warm start's pairs to products >= warm_mu and hot-start */
+  double warm_cap;  /* > 0: HPIPM's clipping at 0.1, but no pair's product above warm_cap for it */
+  int warm_t;       /* recompute the warm start's constraint slacks t from the new QP at the iterate */
+  int warm_pi;      /* recompute the warm start's dynamics multipliers by the adjoint recursion */
   int n_ux[NS + 1], n_pi[NS + 1], n_c[NS + 1], n_state; /* sizes of the solution's vectors per stage */
 } ctx_t;
 
@@ -78,14 +86,32 @@ void mpc_free(void *p) {
   if (!c) return;
   for (int i = 0; i < 7; ++i) free(c->mem[i]);
   for (int i = 0; i < N_OUT; ++i) free(c->out[i]);
+  free(c->shift_src);
+  free(c->shifted);
   free(c);
 }
 
 static void *zalloc(size_t n) { return calloc(1, n > 0 ? n : 1); }
 
-static void set_arg(struct d_ocp_qp_ipm_arg *arg, int mode, int iter_max, const double *tol, int warm, double mu0) {
+/* extra: [split_step, lam0_min, t0_min, abs_form, pred_corr, cond_pred_corr, reg_prim, t0_init]
+   (each negative: the mode's default), or NULL */
+static void set_arg(struct d_ocp_qp_ipm_arg *arg, int mode, int iter_max, const double *tol, int warm, double mu0,
+                    const double *extra) {
   d_ocp_qp_ipm_arg_set_default((enum hpipm_mode)mode, arg);
+  if (extra) {
+    int v;
+    double d;
+    if (extra[0] >= 0) { v = (int)extra[0]; d_ocp_qp_ipm_arg_set_split_step(&v, arg); }
+    if (extra[1] > 0) { d = extra[1]; d_ocp_qp_ipm_arg_set_lam0_min(&d, arg); }
+    if (extra[2] > 0) { d = extra[2]; d_ocp_qp_ipm_arg_set_t0_min(&d, arg); }
+    if (extra[3] >= 0) arg->abs_form = (int)extra[3];
+    if (extra[4] >= 0) { v = (int)extra[4]; d_ocp_qp_ipm_arg_set_pred_corr(&v, arg); }
+    if (extra[5] >= 0) { v = (int)extra[5]; d_ocp_qp_ipm_arg_set_cond_pred_corr(&v, arg); }
+    if (extra[6] > 0) { d = extra[6]; d_ocp_qp_ipm_arg_set_reg_prim(&d, arg); }
+    if (extra[7] >= 0) { v = (int)extra[7]; d_ocp_qp_ipm_arg_set_t0_init(&v, arg); }
+  }
   d_ocp_qp_ipm_arg_set_iter_max(&iter_max, arg);
+  arg->stat_max = iter_max; /* convergence statistics of every iteration (mpc_last_stat) */
   d_ocp_qp_ipm_arg_set_warm_start(&warm, arg);
   if (mu0 > 0) d_ocp_qp_ipm_arg_set_mu0(&mu0, arg);
   double ts = tol[0], te = tol[1], ti = tol[2], tc = tol[3];
@@ -96,7 +122,8 @@ static void set_arg(struct d_ocp_qp_ipm_arg *arg, int mode, int iter_max, const 
 }
 
 /* settings: [mode, iter_max, tol_stat, tol_eq, tol_ineq, tol_comp, robust iter_max, warm start
-   (0: cold, 2: from the last QP's multipliers and slacks), mu0 (0: HPIPM's default)] */
+   (0: cold, 2: from the last QP's multipliers and slacks, 3: HPIPM's hot start), mu0 (0: HPIPM's
+   default), shift (1: the caller's state shifted by one stage), then set_arg's extra entries] */
 void *mpc_create(const double *settings) {
   ctx_t *c = (ctx_t *)zalloc(sizeof(ctx_t));
   if (!c) return NULL;
@@ -128,8 +155,42 @@ void *mpc_create(const double *settings) {
     d_ocp_qp_ipm_arg_create(&c->dim, &c->arg[a], c->mem[3 + a]);
   }
   c->warm = (int)settings[7];
-  set_arg(&c->arg[0], (int)settings[0], (int)settings[1], settings + 2, c->warm, settings[8]);
-  set_arg(&c->arg[1], ROBUST, (int)settings[6], settings + 2, 0, 0.0);
+  set_arg(&c->arg[0], (int)settings[0], (int)settings[1], settings + 2, c->warm, settings[8], settings + 10);
+  set_arg(&c->arg[1], ROBUST, (int)settings[6], settings + 2, 0, 0.0, NULL);
+  c->shift = (int)settings[9];
+  c->warm_mu = settings[18];
+  c->warm_cap = settings[19];
+  c->warm_t = (int)settings[20];
+  c->warm_pi = (int)settings[21];
+  /* the shift map: stage k of the shifted state is stage k+1 of the given one (stages 1 .. NS-2,
+     which have the same sizes); stage 0 takes the thrusts' entries of stage 1 (its only
+     constraints are the thrust bounds); stages NS-1 and NS keep their own */
+  c->shift_src = (int *)zalloc(sizeof(int) * c->n_state);
+  c->shifted = (double *)zalloc(sizeof(double) * c->n_state);
+  if (!c->shift_src || !c->shifted) { mpc_free(c); return NULL; }
+  {
+    int off[NS + 2];
+    off[0] = 0;
+    for (int k = 0; k <= NS; ++k) off[k + 1] = off[k] + c->n_ux[k] + c->n_pi[k] + 2 * c->n_c[k];
+    for (int i = 0; i < c->n_state; ++i) c->shift_src[i] = i;
+    for (int k = 1; k + 1 <= NS - 1; ++k)
+      for (int i = 0; i < off[k + 1] - off[k]; ++i) c->shift_src[off[k] + i] = off[k + 1] + i;
+    if (NS >= 2) {
+      int s0 = off[1], nb1 = NF + NB; /* stage 1: ux [u x sl su], pi, lam [lb lg ub ug ls us], t alike */
+      int d = 0, o = 0;
+      for (int i = 0; i < NF; ++i) c->shift_src[d + i] = s0 + i; /* u */
+      d += c->n_ux[0]; o = s0 + c->n_ux[1];
+      for (int i = 0; i < c->n_pi[0]; ++i) c->shift_src[d + i] = o + i; /* pi */
+      d += c->n_pi[0]; o += c->n_pi[1];
+      for (int rep = 0; rep < 2; ++rep) { /* lam, then t */
+        for (int i = 0; i < NF; ++i) {
+          c->shift_src[d + i] = o + i;            /* lower thrust bounds */
+          c->shift_src[d + NF + i] = o + nb1 + i; /* upper thrust bounds */
+        }
+        d += c->n_c[0]; o += c->n_c[1];
+      }
+    }
+  }
   for (int a = 0; a < 2; ++a) {
     c->mem[5 + a] = zalloc(d_ocp_qp_ipm_ws_memsize(&c->dim, &c->arg[a]));
     d_ocp_qp_ipm_ws_create(&c->dim, &c->arg[a], &c->ws[a], c->mem[5 + a]);
@@ -176,6 +237,97 @@ void *mpc_create(const double *settings) {
     d_ocp_qp_set_ug_mask(NS, ones, &c->qp);
   }
   return c;
+}
+
+/* the warm start's complementarity pairs recentred: where lam t < mu, the smaller of the two is
+   raised so that lam t = mu (HPIPM's own warm start instead raises both to at least 0.1, which
+   for the slacks' bounds, whose multipliers are about the L1 weight, means lam t ~ 100) */
+static void recentre(ctx_t *c, double mu) {
+  for (int k = 0; k <= NS; ++k) {
+    double *lam = c->sol.lam[k].pa, *t = c->sol.t[k].pa;
+    for (int i = 0; i < c->n_c[k]; ++i) {
+      if (!(lam[i] > 0)) lam[i] = 0;
+      if (!(t[i] > 0)) t[i] = 0;
+      if (lam[i] * t[i] >= mu) continue;
+      if (lam[i] >= t[i]) t[i] = lam[i] > 0 ? mu / lam[i] : sqrt(mu);
+      else lam[i] = mu / t[i];
+    }
+  }
+}
+
+/* HPIPM's warm start (every multiplier and slack raised to at least 0.1), except that a pair whose
+   smaller member was below 0.1 is raised only up to a product of cap: for the slacks' lower
+   bounds, whose multipliers are about the L1 weight (1e3), HPIPM's rule gives products of about
+   100, a barrier parameter of about 40 to start from */
+static void clip_cap(ctx_t *c, double cap) {
+  const double thr = 0.1;
+  for (int k = 0; k <= NS; ++k) {
+    double *lam = c->sol.lam[k].pa, *t = c->sol.t[k].pa;
+    for (int i = 0; i < c->n_c[k]; ++i) {
+      double l0 = lam[i] > 0 ? lam[i] : 0, t0 = t[i] > 0 ? t[i] : 0;
+      double l = fmax(l0, thr), tt = fmax(t0, thr);
+      if (l * tt > cap) {
+        if (t0 < thr) tt = fmax(t0, cap / l);
+        else if (l0 < thr) l = fmax(l0, cap / tt);
+      }
+      lam[i] = l;
+      t[i] = tt;
+    }
+  }
+}
+
+/* the constraint slacks t of the warm start made those of the new QP (set_qp's numbers) at the
+   primal start, the iterate (step 0) with the warm start's soft slacks sl, su: t = distance of the
+   iterate to each bound, plus the soft slack where there is one.  The multipliers stay.  Without
+   this, t is the last QP's: off by the change of the bounds relative to the iterate (up to the
+   thrust range after the shift), which blocks the first interior-point steps.  Layout of lam and t
+   per stage: [lb (thrusts, states), lg, ub (thrusts, states), ug, ls, us]. */
+static void consistent_t(ctx_t *c) {
+  double **o = c->out;
+  for (int k = 0; k <= NS; ++k) {
+    int nu = k < NS ? NF : 0, nx = k == 0 ? 0 : NXS, nbx = k == 0 ? 0 : NB, ng = k == NS ? NT : 0;
+    int nb = nu + nbx, ns = k == 0 ? 0 : NB + (k == NS ? NT : 0);
+    double *t = c->sol.t[k].pa, *ux = c->sol.ux[k].pa;
+    const double *sl = ux + nu + nx, *su = ux + nu + nx + ns;
+    for (int i = 0; i < nu; ++i) {
+      t[i] = -o[O_lbu][k * NF + i];
+      t[nb + ng + i] = o[O_ubu][k * NF + i];
+    }
+    for (int j = 0; j < nbx; ++j) {
+      t[nu + j] = -o[O_lbx][(k - 1) * NB + j] + sl[j];
+      t[nb + ng + nu + j] = o[O_ubx][(k - 1) * NB + j] + su[j];
+    }
+    if (ng) t[2 * nb + ng] = o[O_ug][0] + su[NB]; /* the terminal row h + C dx <= s */
+    for (int j = 0; j < ns; ++j) {
+      t[2 * (nb + ng) + j] = sl[j];
+      t[2 * (nb + ng) + ns + j] = su[j];
+    }
+  }
+}
+
+/* the dynamics multipliers of the warm start made consistent with the new QP and the warm
+   start's bound multipliers: the adjoint recursion that zeroes the states' stationarity rows at
+   the primal start (step 0), pi_{N-1} = q_N + C' lam_ug + sum (lam_ub - lam_lb) e_j and
+   pi_{k-1} = q_k + A_k' pi_k + sum (lam_ub - lam_lb) e_j (HPIPM's signs: the rows are
+   Q x + q + A' pi_k - pi_{k-1} + lam_ub - lam_lb).  The last QP's pi belong to another
+   linearisation: with them the first interior-point steps are blocked by the stationarity
+   residual. */
+static void consistent_pi(ctx_t *c) {
+  double **o = c->out, g[NXS], next[NXS];
+  for (int k = NS; k >= 1; --k) {
+    int nu = k < NS ? NF : 0, nb = nu + NB, ng = k == NS ? NT : 0;
+    const double *lam = c->sol.lam[k].pa;
+    for (int i = 0; i < NXS; ++i) g[i] = o[O_q][(k - 1) * NXS + i];
+    for (int j = 0; j < NB; ++j) g[BOX_IDX[j]] += lam[nb + ng + nu + j] - lam[nu + j];
+    if (ng) for (int i = 0; i < NXS; ++i) g[i] += o[O_C][i] * (lam[2 * nb + ng] - lam[nb]);
+    if (k < NS) { /* + A_k' pi_k */
+      const double *A = o[O_A] + (k - 1) * NXS * NXS;
+      for (int j = 0; j < NXS; ++j)
+        for (int i = 0; i < NXS; ++i) g[j] += A[i + NXS * j] * next[i];
+    }
+    blasfeo_pack_dvec(NXS, g, 1, c->sol.pi + (k - 1), 0);
+    memcpy(next, g, sizeof(next));
+  }
 }
 
 /* the QP at the iterate c->w (delta form): the numbers only */
@@ -273,7 +425,10 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
   /* the dual warm start comes only from the caller's state (state_in NULL: a cold start), so
      that a sample's result depends on its arguments alone, not on earlier calls */
   c->solved = state_in != NULL;
-  if (state_in) load_state(c, state_in);
+  if (state_in && c->shift) {
+    for (int i = 0; i < c->n_state; ++i) c->shifted[i] = state_in[c->shift_src[i]];
+    load_state(c, c->shifted);
+  } else if (state_in) load_state(c, state_in);
   else d_ocp_qp_sol_set_zero(&c->sol);
   while (it < max_it) {
     set_qp(c, p);
@@ -286,6 +441,10 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
       }
     }
     int ws0 = c->warm && c->solved ? c->warm : 0; /* cold until a QP of this call or the caller's state */
+    if (ws0 && c->warm_t) consistent_t(c);
+    if (ws0 && c->warm_pi) consistent_pi(c);
+    if (ws0 && c->warm_mu > 0) { recentre(c, c->warm_mu); ws0 = 3; }
+    else if (ws0 && c->warm_cap > 0) { clip_cap(c, c->warm_cap); ws0 = 3; }
     d_ocp_qp_ipm_arg_set_warm_start(&ws0, &c->arg[0]);
     d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg[0], &c->ws[0]);
     d_ocp_qp_ipm_get_status(&c->ws[0], &st);
@@ -326,4 +485,34 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
   if (state_out) save_state(c, state_out);
   info[0] = it; info[1] = ipm; info[2] = robust; info[3] = step; info[4] = status; info[5] = ipm_max; info[6] = halvings;
   return status;
+}
+
+/* the convergence statistics of the last QP solved in the configured mode (HPIPM's stat array,
+   stat_m entries per iteration, iterations 0 .. iter): copies at most n numbers, returns stat_m */
+int mpc_last_stat(void *ctx, double *out, int n, int *iters) {
+  ctx_t *c = (ctx_t *)ctx;
+  double *stat = NULL;
+  int m = 0, it = 0;
+  d_ocp_qp_ipm_get_stat(&c->ws[0], &stat);
+  d_ocp_qp_ipm_get_stat_m(&c->ws[0], &m);
+  d_ocp_qp_ipm_get_iter(&c->ws[0], &it);
+  int rows = (it < c->ws[0].stat_max ? it : c->ws[0].stat_max) + 1;
+  int tot = m * rows;
+  it = rows - 1;
+  for (int i = 0; i < tot && i < n; ++i) out[i] = stat[i];
+  *iters = it;
+  return m;
+}
+
+/* a diagnostic: the stationarity residual of the last configured-mode solve's last residual
+   computation (per stage [u, x, sl, su]; with iter_max = 0 that of the start), n_ux[k] entries per
+   stage; returns the entries written */
+int mpc_res_g(void *ctx, double *out) {
+  ctx_t *c = (ctx_t *)ctx;
+  int off = 0;
+  for (int k = 0; k <= NS; ++k) {
+    blasfeo_unpack_dvec(c->n_ux[k], c->ws[0].res->res_g + k, 0, out + off, 1);
+    off += c->n_ux[k];
+  }
+  return off;
 }

@@ -161,3 +161,33 @@ def test_a_solve_depends_on_its_arguments_not_on_earlier_solves(name):
     again = mpc.solve(x1, *args, warm=first.warm)
     assert np.array_equal(again.U, second.U) and np.array_equal(again.X, second.X)
     assert np.array_equal(mpc.solve(x, *args).U, first.U)
+
+
+@pytest.mark.parametrize("name", ["fully-actuated", "differential"])
+def test_hpipm_warm_start_variants_solve_the_same_qp(name):
+    """The warm-start settings of ``HpipmSettings`` (shifted duals, slacks recomputed, costates
+    recomputed, the capped clipping) change only where HPIPM's interior-point method starts: from
+    the same state and warm start they give the default's plan, every QP solved without the
+    robust retry or the IPOPT rescue being needed more than the default needs them."""
+    from mpcgraph_lib.hpipm import HpipmSettings
+
+    mission = simulate.prepare(scenarios.get_scenario(name))
+    pol, cfg, v, term = mission.policy, mission.scenario.mpc, mission.vessel, mission.terminal
+    run = simulate.run_mission(mission, t_max=3.0, record_predictions=False)
+    variants = [
+        HpipmSettings(shift_duals=True),
+        HpipmSettings(shift_duals=True, warm_slacks=True),
+        HpipmSettings(shift_duals=True, warm_slacks=True, warm_costates=True),
+        HpipmSettings(warm_cap=1.0),
+    ]
+    others = [NodeMPC(v, cfg, term, qp_settings=s) for s in variants]
+    span = v.bounds.F_max - v.bounds.F_min
+    warm = None
+    for x, node in zip(run.X[:-1], run.node):
+        args = (x, pol.rects[node], pol.ref[node], float(pol.heading[node]))
+        ref = mission.mpc.solve(*args, warm=warm)
+        for mpc in others:
+            res = mpc.solve(*args, warm=warm)
+            assert res.success and not res.rescued, res.status
+            assert np.max(np.abs(res.U - ref.U)) <= 1e-3 * span, np.max(np.abs(res.U - ref.U))
+        warm = ref.warm
