@@ -16,7 +16,6 @@ import argparse
 import dataclasses
 import json
 import os
-import resource
 import tempfile
 import time
 from pathlib import Path
@@ -25,8 +24,8 @@ import numpy as np
 import shapely
 from shapely.affinity import translate
 
-from mpcgraph_lib import graph, maps, montecarlo, scenarios, simulate
-from mpcgraph_lib.files import write_json_atomic
+from mpcgraph_lib import graph, maps, montecarlo, scenarios, simulate, studyfolder, studyrecording
+from mpcgraph_lib.files import write_json_atomic, write_npy_atomic
 from mpcgraph_lib.mpc import SOLVERS, NodeMPC
 
 #: the real-time-iteration solver paths measured against IPOPT
@@ -311,52 +310,51 @@ def mc_table(runs: int, diff_runs: int) -> dict:
     return res
 
 
-def _cpu_s() -> float:
-    """CPU seconds of this process and of its finished children (a study's pool workers)."""
-    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
-
-
 def recording_table(runs: int, diff_runs: int) -> dict:
-    """Issue 22: a study's wall time with each ``record`` mode against ``"none"`` on the same seeds,
-    in this process one after the other (after a warm-up of the compiled-code caches), and what
-    the recordings weigh: the fully actuated vessel at SNR 1 (the paper's noise: few failures)
-    and the differential one at SNR 0.25 (about a third fail)."""
+    """Issue 22: what recording costs a study, in CPU time of one process (robust to the machine's
+    load, unlike a study's wall time): each seed is run with ``record="none"`` and with
+    ``record="all"`` one after the other (predictions kept and the full ``.rrd`` made), and
+    ``study.rrd`` is built from those runs as :func:`run_many` builds it.  The fully actuated
+    vessel at SNR 1 (the paper's noise) and the differential one at SNR 0.25 (a third fail)."""
     rows = []
     for name, snr, n in (("fully-actuated", 1.0, runs), ("differential", 0.25, diff_runs)):
-        cfg = montecarlo.StudyConfig(scenarios.get_scenario(name), snr=snr)
+        sc = scenarios.get_scenario(name)
+        cfg = montecarlo.StudyConfig(sc, snr=snr)
+        montecarlo.run_one_seed(sc, 0, snr)  # warm-up: the mission and the compiled code
+        plain, recorded, sizes, done = [], [], [], {}
         with tempfile.TemporaryDirectory() as d:
-            montecarlo.run_many(cfg, 1, Path(d) / "mc", workers=1, progress=False, record="none")
-        walls, cpus = {}, {}
-        for record in ("none", "failures", "all"):
-            with tempfile.TemporaryDirectory() as d:
-                out = Path(d) / "mc"
-                c0 = _cpu_s()
-                t0 = time.perf_counter()
-                s = montecarlo.run_many(cfg, n, out, progress=False, record=record)
-                walls[record] = time.perf_counter() - t0
-                cpus[record] = _cpu_s() - c0
-                runs_mb = (
-                    sum(p.stat().st_size for p in (out / "runs").glob("*.rrd")) / 1e6
-                    if (out / "runs").is_dir()
-                    else 0.0
-                )
-                study_mb = (out / "study.rrd").stat().st_size / 1e6 if (out / "study.rrd").exists() else 0.0
-            rows.append(
-                {
-                    "scenario": name,
-                    "snr": snr,
-                    "runs": n,
-                    "record": record,
-                    "failures": s["runs"] - s["successes"],
-                    "wall_s": walls[record],
-                    "ratio_to_none": walls[record] / walls["none"],
-                    "cpu_s": cpus[record],
-                    "cpu_ratio_to_none": cpus[record] / cpus["none"],
-                    "study_rrd_MB": study_mb,
-                    "runs_rrd_MB": runs_mb,
-                }
-            )
+            folder = studyfolder.StudyFolder(Path(d), False)
+            folder.trajectories.mkdir()
+            for seed in range(n):
+                t0 = time.process_time()
+                row = montecarlo.run_one_seed(sc, seed, snr, record="none")
+                plain.append(time.process_time() - t0)
+                t0 = time.process_time()
+                rec = montecarlo.run_one_seed(sc, seed, snr, record="all")
+                recorded.append(time.process_time() - t0)
+                sizes.append(len(rec["rrd"]))
+                write_npy_atomic(folder.trajectory_file(seed), row.pop("path"))
+                studyrecording.save_run_recordings(folder, {**row, "rrd": None, "recovery_xy": rec["recovery_xy"]})
+                done[seed] = row
+            t0 = time.process_time()
+            studyrecording.write_study_recording(folder, cfg, done)
+            study_cpu = time.process_time() - t0
+            study_mb = folder.recording.stat().st_size / 1e6
+        extra = np.array(recorded) - np.array(plain)
+        rows.append(
+            {
+                "scenario": name,
+                "snr": snr,
+                "runs": n,
+                "failures": sum(not r["success"] for r in done.values()),
+                "run_cpu_s_median": float(np.median(plain)),
+                "recording_extra_cpu_s_median": float(np.median(extra)),
+                "recording_extra_percent_median": float(100 * np.median(extra / np.array(plain))),
+                "run_rrd_MB_median": float(np.median(sizes)) / 1e6,
+                "study_rrd_cpu_s": study_cpu,
+                "study_rrd_MB": study_mb,
+            }
+        )
     return {"rows": rows}
 
 
@@ -426,13 +424,13 @@ def check_targets(results: dict) -> list[dict]:
 
 def print_recording(results: dict) -> None:
     if "recording" in results:
-        print("\nStudy recordings (issue 22): wall time against record='none' on the same seeds, in one run")
+        print("\nStudy recordings (issue 22): CPU time of a run without and with its full recording, same seeds")
         for r in results["recording"]["rows"]:
             print(
-                f"  {r['scenario']:16s} SNR {r['snr']:<5g} {r['runs']:3d} runs ({r['failures']:3d} failed) "
-                f"record={r['record']:9s} wall {r['wall_s']:7.1f} s x{r['ratio_to_none']:.3f}, "
-                f"CPU {r['cpu_s']:7.1f} s x{r['cpu_ratio_to_none']:.3f}  "
-                f"study.rrd {r['study_rrd_MB']:6.2f} MB  runs/ {r['runs_rrd_MB']:7.2f} MB"
+                f"  {r['scenario']:16s} SNR {r['snr']:<5g} {r['runs']:3d} runs ({r['failures']:2d} failed): run "
+                f"{r['run_cpu_s_median']:.2f} s, recording +{r['recording_extra_cpu_s_median']:.3f} s "
+                f"(+{r['recording_extra_percent_median']:.1f} %), run.rrd {r['run_rrd_MB_median']:.2f} MB; "
+                f"study.rrd of these runs {r['study_rrd_cpu_s']:.2f} s, {r['study_rrd_MB']:.2f} MB"
             )
 
 
