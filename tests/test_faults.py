@@ -367,14 +367,14 @@ def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode
     monkeypatch.setattr(montecarlo, "_MISSIONS", {})
     real_one = montecarlo.run_one_seed
 
-    def one(sc, seed, snr, snr_db=False, method="mpc-graph"):
+    def one(sc, seed, snr, snr_db=False, method="mpc-graph", record="none"):
         if repr(sc) not in montecarlo._MISSIONS:
             montecarlo._MISSIONS[repr(sc)] = simulate.prepare(sc)
         m = montecarlo._MISSIONS[repr(sc)]
         if seed == bad:
             m.mpc.solve = lambda *a, **k: bad_solve(m.mpc, mode)
         try:
-            return real_one(sc, seed, snr, snr_db, method)
+            return real_one(sc, seed, snr, snr_db, method, record)
         finally:
             m.mpc.__dict__.pop("solve", None)
 
@@ -385,6 +385,8 @@ def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode
     assert rows[bad]["reason"] == "solver" and rows[bad]["success"] == 0
     assert rows[bad]["mpc_failures"] == rows[bad]["steps"] == scenario.mpc.horizon
     assert all(rows[i]["reason"] == "timeout" and rows[i]["mpc_failures"] == 0 for i in rows if i != bad)
+    # every run missed the goal, so each has its recording, the solver failure's too
+    assert sorted(p.name for p in (tmp_path / "study" / "runs").iterdir()) == sorted(f"{i}.rrd" for i in range(n))
     assert s["reasons"] == {"timeout": n - 1, "solver": 1} and s["runs"] == n
 
 
