@@ -16,6 +16,7 @@ Topic modules (import them directly):
 ``codegen``    C code compiled once and cached
 ``interrupts`` SIGTERM and SIGHUP handled as Ctrl-C (one line, exit 128 + signum)
 ``simulate``   the closed loop, noise, recovery, outcome
+``sea``        ocean current and wind of the plant (issue 24)
 ``study``      the analysis of a Monte Carlo study (notebooks 05, 07)
 ``scenarios``  the paper's two scenarios
 ``reproduce``  the notebook suite
@@ -59,6 +60,7 @@ _API: dict[str, str] = {
     "get_scenario": "scenarios",
     "custom_scenario": "scenarios",
     "ActuatorNoise": "noise",
+    "Sea": "sea",
     "Mission": "simulate",
     "Run": "simulate",
     "prepare": "simulate",

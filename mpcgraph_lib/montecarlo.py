@@ -48,6 +48,7 @@ from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
 from .interrupts import Interrupted, signals_interrupt
 from .rates import rate_text, wilson_interval
 from .scenarios import Scenario, footprint_summary
+from .sea import sea_summary
 from .studyfolder import (
     COLUMNS,
     RECORD_MODES,
@@ -194,7 +195,7 @@ IDENTITY_FORM = 2
 _NOT_SETTINGS = ("description", "map", "vessel")
 #: Scenario fields added after identity form 2, with the value every study had before: at that
 #: value they are left out of the identity, so that the studies written before still resume.
-_ADDED_LATER = {"footprint": "centre"}
+_ADDED_LATER: dict[str, Any] = {"footprint": "centre", "sea": None}
 
 
 def _repr_before_added_fields(sc: Scenario) -> str:
@@ -734,6 +735,7 @@ def summarize(
         "goal": list(sc.goal),
         "graph_seed": sc.graph_seed,
         "footprint": footprint_summary(sc),
+        "sea": sea_summary(sc.sea),
         "snr": cfg.snr,
         "snr_db": cfg.snr_db,
         "saturation_N": cfg.scenario.saturation,

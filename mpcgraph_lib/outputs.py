@@ -14,6 +14,7 @@ import numpy as np
 from .files import prepare_out_dir as prepare_out_dir  # the folder write_run expects (notebooks 04, 06)
 from .files import write_json_atomic, write_text_atomic
 from .scenarios import footprint_summary
+from .sea import sea_summary
 from .simulate import Mission, Run, violations
 
 __all__ = ["run_summary", "trajectory_csv", "write_run"]
@@ -128,6 +129,7 @@ def run_summary(run: Run, mission: Mission, controller: Any = None) -> dict[str,
         "goal": list(sc.goal),
         "goal_tolerance_m": mission.goal_tolerance,
         "footprint": footprint_summary(sc, mission.vessel),
+        "sea": sea_summary(sc.sea),
         "saturation_N": sc.saturation if run.snr is not None else None,
         "seed": run.seed,
         "snr": run.snr,

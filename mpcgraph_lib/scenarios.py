@@ -29,6 +29,7 @@ import numpy as np
 from .errors import ConfigError
 from .graphconfig import GraphOverrides
 from .ocp import MPCConfig
+from .sea import Sea
 from .trajectory import TrajectoryConfig
 from .vessels import Vessel
 
@@ -86,6 +87,10 @@ class Scenario:
         What must stay in the water (:mod:`~mpcgraph_lib.footprint`): ``"centre"`` (the
         paper's setting, the default here and of the built-in scenarios) or ``"hull"`` (the
         default of :func:`custom_scenario`).
+    sea : Sea or None
+        Ocean current and wind of the plant (:mod:`~mpcgraph_lib.sea`), unknown to the NMPC;
+        ``None`` (the paper's setting): calm water.  A calm :class:`~mpcgraph_lib.sea.Sea`
+        (no current, no wind) becomes ``None``.
     description : str
         Free text.
     """
@@ -105,12 +110,17 @@ class Scenario:
     noise_hold: int = 1
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     footprint: str = "centre"
+    sea: Sea | None = None
     description: str = ""
 
     def __post_init__(self) -> None:
         from .footprint import check_footprint
 
         check_footprint(self.footprint)
+        if self.sea is not None and not isinstance(self.sea, Sea):
+            raise ConfigError(f"sea must be a Sea or None, got {self.sea!r}", arguments=("sea",))
+        if self.sea is not None and self.sea.calm:  # calm water is the plant without a sea, bit for bit
+            object.__setattr__(self, "sea", None)
         if isinstance(self.graph, dict):  # a dictionary of graph settings becomes typed overrides
             object.__setattr__(self, "graph", GraphOverrides.from_dict(self.graph))
         elif not isinstance(self.graph, GraphOverrides):

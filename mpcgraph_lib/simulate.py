@@ -15,6 +15,8 @@ Outcome: ``goal`` when in the goal node within ``goal_side / 2`` of the goal poi
 scenario's ``footprint = "hull"`` (:mod:`~mpcgraph_lib.footprint`), ``collision`` and
 ``left_workspace`` are tested with the hull polygon at the sample's pose instead of the
 position.
+With a scenario's ``sea`` (:mod:`~mpcgraph_lib.sea`) the plant is integrated in its
+current and wind (seeded by the run's seed on a stream of its own); the NMPC does not know them.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from .mpc import MPCResult, NodeMPC, WarmStart
 from .noise import MAX_SNR_DB, NOISE_POWER, ActuatorNoise
 from .policy import Policy, plan
 from .scenarios import Scenario, scenario_graph
+from .sea import SeaPlant
 from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
 from .vessels import CASADI, Vessel, discrete_step, error_state, load_vessel
 
@@ -97,6 +100,9 @@ class Mission:
         ``plant(x, F) -> x`` after ``dt``: :func:`~mpcgraph_lib.vessels.discrete_step` with
         ``plant_substeps`` RK4 steps (the CasADi function of :func:`plant_function`, compiled
         and called on numpy arrays; its ``f`` is the CasADi function).
+    sea_plant : sea.SeaPlant or None
+        The plant in the scenario's current and wind (:mod:`~mpcgraph_lib.sea`); ``None`` in
+        calm water, where :attr:`plant` alone is integrated.
     """
 
     scenario: Scenario
@@ -108,6 +114,7 @@ class Mission:
     terminal_reason: str
     mpc: NodeMPC
     plant: Any = field(repr=False)
+    sea_plant: Any = field(default=None, repr=False)
 
     @functools.cached_property
     def hull(self) -> HullCheck | None:
@@ -225,6 +232,8 @@ class Run:
     snr : float or None
     recovery_steps : (recoveries,) int ndarray
         The steps ``k`` at which the recoveries took place (the vessel at ``X[k]``).
+    sea : sea.SeaRecord or None
+        Current, wind and wind load of every interval; ``None`` in calm water.
     """
 
     t: np.ndarray
@@ -243,6 +252,7 @@ class Run:
     seed: int
     snr: float | None
     recovery_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    sea: Any = None
 
     @property
     def steps(self) -> int:
@@ -288,6 +298,7 @@ def prepare(scenario: Scenario) -> Mission:
         reason = "terminal = 'scaled-q' in the MPC configuration"
     mpc = NodeMPC(v, scenario.mpc, term)
     plant = NumpyFunction(plant_function(v, scenario.mpc.dt, scenario.plant_substeps))
+    sea = None if scenario.sea is None else SeaPlant(v, scenario.sea, scenario.mpc.dt, scenario.plant_substeps)
     return Mission(
         scenario=scenario,
         map=m,
@@ -298,6 +309,7 @@ def prepare(scenario: Scenario) -> Mission:
         terminal_reason=reason,
         mpc=mpc,
         plant=plant,
+        sea_plant=sea,
     )
 
 
@@ -599,7 +611,8 @@ def run_mission(
     mission : Mission
         From :func:`prepare`.
     seed : int, optional
-        Seed of the actuator noise (unused without noise).
+        Seed of the actuator noise and of the scenario's sea (each its own stream; unused
+        without them).
     noise : ActuatorNoise, optional
         Thrust noise and saturation; ``None`` for a nominal run.
     record_predictions : bool, optional
@@ -625,6 +638,7 @@ def run_mission(
     x, node = _initial(mission, x0)
     ctl = controller if controller is not None else NodeMPCController(mission)
     disturb = noise.process(rng) if noise is not None else None
+    sea = mission.sea_plant.run(seed) if mission.sea_plant is not None else None  # its own random stream
     log = _RunLog(x, k_max, mission.vessel.n_thrusters, sc.mpc.horizon, record_predictions)
     reason, fails_in_row = "timeout", 0
     for k in range(k_max + 1):
@@ -653,9 +667,11 @@ def run_mission(
             break
         F = res.F if ok else ctl.fallback(x)
         F_applied = disturb(F) if disturb is not None else F
-        x = mission.plant_step(x, F_applied)
+        x = mission.plant_step(x, F_applied) if sea is None else sea.step(x, F_applied)
         log.step(res, F, F_applied, ok, x)
-    return log.run(mission, reason, seed, noise)
+    run = log.run(mission, reason, seed, noise)
+    run.sea = None if sea is None else sea.record()
+    return run
 
 
 def failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> MPCResult:

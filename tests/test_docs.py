@@ -31,6 +31,7 @@ PUBLIC_MODULES = [
     "study",
     "simulate",
     "noise",
+    "sea",
     "studyfolder",
     "scenarios",
     "outputs",

@@ -226,7 +226,7 @@ def test_a_study_of_the_centre_keeps_its_identity_and_the_hull_is_another_study(
     assert "footprint" not in ident["scenario_settings"]
     hull = montecarlo.StudyConfig(dataclasses.replace(sc, footprint="hull"), snr=1.0).identity()
     assert hull["scenario_settings"]["footprint"] == "'hull'" and hull != ident
-    old_repr = repr(sc).replace("footprint='centre', ", "")
+    old_repr = repr(sc).replace("footprint='centre', ", "").replace("sea=None, ", "")  # neither existed then
     first = {"scenario": sc.name, "scenario_repr": old_repr, "snr": 1.0, "snr_db": False, "seed_base": 0}
     assert montecarlo.StudyConfig(sc, snr=1.0).matches_first_form({**first, "method": "mpc-graph"})
 

@@ -592,7 +592,7 @@ def _first_form(cfg: StudyConfig) -> dict:
     """``study.json`` as the code before issue 23 wrote it."""
     return {
         "scenario": cfg.scenario.name,
-        "scenario_repr": repr(cfg.scenario),
+        "scenario_repr": repr(cfg.scenario).replace("sea=None, ", ""),  # the sea (issue 24) came later
         "snr": cfg.snr,
         "snr_db": cfg.snr_db,
         "seed_base": cfg.seed_base,
