@@ -98,6 +98,30 @@ def _numbers(n: int, names: str) -> Callable[[str], tuple[float, ...]]:
     )
 
 
+def _sea_numbers(form: str, lo: int, hi: int, checks: tuple[tuple[str, str], ...]) -> Callable[[str], Any]:
+    """An argparse type for a sea option: ``lo`` to ``hi`` finite comma-separated numbers, the i-th
+    one ``>= 0`` or ``> 0`` as ``checks[i][0]`` says (``""``: any); ``form`` is what is expected."""
+
+    def ok(vals: tuple[float, ...]) -> bool:
+        if not lo <= len(vals) <= hi or not all(math.isfinite(v) for v in vals):
+            return False
+        return all(c != ">=0" or v >= 0 for v, (c, _) in zip(vals, checks)) and all(
+            c != ">0" or v > 0 for v, (c, _) in zip(vals, checks)
+        )
+
+    rules = ", ".join(f"{name} {c[:-1]} {c[-1]}" for c, name in checks if c)
+    return _bounded(lambda text: tuple(float(p) for p in text.split(",")), ok, f"{form} (finite numbers, {rules})")
+
+
+_current = _sea_numbers("SPEED,DIR", 2, 2, ((">=0", "SPEED"), ("", "DIR")))
+_current_var = _sea_numbers(
+    "SIGMA_SPEED,SIGMA_DIR[,TAU]", 2, 3, ((">=0", "SIGMA_SPEED"), (">=0", "SIGMA_DIR"), (">0", "TAU"))
+)
+_wind = _sea_numbers(
+    "SPEED,DIR[,GUST[,GUST_TAU]]", 2, 4, ((">=0", "SPEED"), ("", "DIR"), (">=0", "GUST"), (">0", "GUST_TAU"))
+)
+
+
 def _print_json(doc: Any) -> None:
     from .files import to_jsonable
 
@@ -302,7 +326,28 @@ def _controlled_scenario(args: argparse.Namespace, method: str) -> Any:
         from .scenarios import with_replan_error
 
         sc = with_replan_error(sc, None if args.replan_error == "off" else args.replan_error)
-    return sc
+    return _with_sea(sc, args)
+
+
+def _with_sea(sc: Any, args: argparse.Namespace) -> Any:
+    """The scenario with ``--current``, ``--current-var`` and ``--wind`` applied (none given: unchanged)."""
+    from .sea import Sea
+
+    if args.current is None and args.current_var is None and args.wind is None:
+        return sc
+    if args.current_var is not None and args.current is None:
+        raise ConfigError(f"--current-var {','.join(f'{v:g}' for v in args.current_var)} needs --current SPEED,DIR")
+    given: dict[str, float] = {}
+    if args.current is not None:
+        given.update(current_speed=args.current[0], current_direction=args.current[1])
+    if args.current_var is not None:
+        given.update(current_speed_sigma=args.current_var[0], current_direction_sigma=args.current_var[1])
+        if len(args.current_var) > 2:
+            given.update(current_speed_tau=args.current_var[2], current_direction_tau=args.current_var[2])
+    if args.wind is not None:
+        given.update(wind_speed=args.wind[0], wind_direction=args.wind[1])
+        given.update(dict(zip(("gust_intensity", "gust_tau"), args.wind[2:])))
+    return replace(sc, sea=replace(sc.sea or Sea(), **given))
 
 
 def _method(method: str) -> str:
@@ -495,6 +540,27 @@ def _control_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", default="mpc-graph", help=_METHOD_HELP)
     p.add_argument("--replan-error", type=_replan_error, default=None, metavar="M|off", help=_REPLAN_HELP)
     p.add_argument("--no-repair", action="store_true", help=_NO_REPAIR_HELP)
+    p.add_argument("--current", type=_current, default=None, metavar="SPEED,DIR", help=_CURRENT_HELP)
+    p.add_argument(
+        "--current-var", type=_current_var, default=None, metavar="SIGMA_SPEED,SIGMA_DIR[,TAU]", help=_VAR_HELP
+    )
+    p.add_argument("--wind", type=_wind, default=None, metavar="SPEED,DIR[,GUST[,GUST_TAU]]", help=_WIND_HELP)
+
+
+_CURRENT_HELP = (
+    "ocean current of the plant (unknown to the NMPC): SPEED in model m/s (1:70 Froude scale: 1 m/s real is "
+    "0.12 m/s), DIR in degrees counter-clockwise from the map's x axis, the direction the water flows to; "
+    "written into summary.json"
+)
+_VAR_HELP = (
+    "slowly varying part of the current (first-order Gauss-Markov, seeded by the run's seed): standard "
+    "deviations of the speed (m/s) and direction (deg), correlation time TAU in s (default 60)"
+)
+_WIND_HELP = (
+    "wind of the plant: mean SPEED in model m/s, DIR in degrees counter-clockwise from the map's x axis, "
+    "the direction the wind blows to; GUST: gust standard deviation over the mean (default 0.1), GUST_TAU "
+    "its correlation time in s (default 2)"
+)
 
 
 def _map_parser(sub: argparse._SubParsersAction) -> None:
@@ -607,7 +673,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-_POINT_OPTIONS = ("--start", "--goal", "--bbox", "--centre")
+_POINT_OPTIONS = ("--start", "--goal", "--bbox", "--centre", "--current", "--current-var", "--wind")
 _REPLAN_HELP = (
     "with --method trajectory: plan again from the vessel's position when it is farther than M metres from "
     "its reference point, or off (never); default: the scenario's"
