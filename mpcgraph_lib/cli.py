@@ -379,6 +379,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{len(mission.policy.route)} nodes; NMPC {mission.mpc.solver_name}, horizon {sc.mpc.horizon}; method {method}",
         flush=True,
     )
+    if sc.sea is not None:
+        print(f"sea of the plant, unknown to the NMPC: {sc.sea.describe()}", flush=True)
     baseline = prepare_baseline(mission) if check_method(method) == "trajectory" else None
     if baseline is not None:
         print(

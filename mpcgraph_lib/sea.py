@@ -226,6 +226,29 @@ class Sea:
         """Whether the wind load is applied (a mean wind speed above 0)."""
         return self.wind_speed > 0
 
+    def describe(self) -> str:
+        """One line for the terminal: the current and the wind with their units.
+
+        Returns
+        -------
+        str
+        """
+        parts = []
+        if self.current_speed > 0 or self.current_speed_sigma > 0:
+            var = ""
+            if self.current_speed_sigma > 0 or self.current_direction_sigma > 0:
+                var = (
+                    f" +- {self.current_speed_sigma:g} m/s, {self.current_direction_sigma:g} deg "
+                    f"(Gauss-Markov, {self.current_speed_tau:g}/{self.current_direction_tau:g} s)"
+                )
+            parts.append(f"current {self.current_speed:g} m/s to {self.current_direction:g} deg{var}")
+        if self.has_wind:
+            parts.append(
+                f"wind {self.wind_speed:g} m/s to {self.wind_direction:g} deg, gusts {self.gust_intensity:g} x mean "
+                f"({self.gust_tau:g} s)"
+            )
+        return "; ".join(parts) + f" (model scale 1:{FROUDE_SCALE:g})"
+
     def to_dict(self) -> dict[str, Any]:
         """The ``sea`` section of a ``summary.json``: every parameter with its unit in its key.
 

@@ -314,3 +314,8 @@ def test_a_study_in_a_varying_current_passes_its_sea_to_the_workers_and_resumes(
     )
     with pytest.raises(ConfigError, match="other settings|different settings|settings"):
         montecarlo.run_many(other, 2, out, workers=1, progress=False, record="none")
+
+
+def test_the_sea_is_described_in_one_line():
+    text = sea.Sea(current_speed=0.05, current_direction=90.0, wind_speed=1.2, wind_direction=270.0).describe()
+    assert "current 0.05 m/s to 90 deg" in text and "wind 1.2 m/s to 270 deg" in text and "\n" not in text
