@@ -702,7 +702,8 @@ def summarize(
     rows: list[dict[str, Any]], cfg: StudyConfig, wall_s: float, workers: int, scheduler: str | None
 ) -> dict[str, Any]:
     """The ``summary.json`` document of a study: its method (with the trajectory baseline's
-    settings), scenario (map name or file, vessel name or file, start pose and goal), noise,
+    settings), scenario (map name or file, vessel name or file, start pose and goal), the plant's
+    sea (:func:`~mpcgraph_lib.sea.sea_summary`: ``None`` in calm water), noise,
     success rate with its 95 % Wilson interval, failure reasons, timing and workers.
 
     Parameters
