@@ -48,6 +48,7 @@ from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
 from .interrupts import Interrupted, signals_interrupt
 from .rates import rate_text, wilson_interval
 from .scenarios import Scenario, footprint_summary
+from .sea import sea_summary
 from .studyfolder import (
     COLUMNS,
     RECORD_MODES,
@@ -194,7 +195,7 @@ IDENTITY_FORM = 2
 _NOT_SETTINGS = ("description", "map", "vessel")
 #: Scenario fields added after identity form 2, with the value every study had before: at that
 #: value they are left out of the identity, so that the studies written before still resume.
-_ADDED_LATER = {"footprint": "centre"}
+_ADDED_LATER: dict[str, Any] = {"footprint": "centre", "sea": None}
 
 
 def _repr_before_added_fields(sc: Scenario) -> str:
@@ -701,7 +702,8 @@ def summarize(
     rows: list[dict[str, Any]], cfg: StudyConfig, wall_s: float, workers: int, scheduler: str | None
 ) -> dict[str, Any]:
     """The ``summary.json`` document of a study: its method (with the trajectory baseline's
-    settings), scenario (map name or file, vessel name or file, start pose and goal), noise,
+    settings), scenario (map name or file, vessel name or file, start pose and goal), the plant's
+    sea (:func:`~mpcgraph_lib.sea.sea_summary`: ``None`` in calm water), noise,
     success rate with its 95 % Wilson interval, failure reasons, timing and workers.
 
     Parameters
@@ -734,6 +736,7 @@ def summarize(
         "goal": list(sc.goal),
         "graph_seed": sc.graph_seed,
         "footprint": footprint_summary(sc),
+        "sea": sea_summary(sc.sea),
         "snr": cfg.snr,
         "snr_db": cfg.snr_db,
         "saturation_N": cfg.scenario.saturation,
