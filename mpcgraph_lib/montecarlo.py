@@ -149,6 +149,16 @@ class StudyConfig:
             "method": self.method,
         }
 
+    def digest(self) -> str:
+        """A short digest of :meth:`identity` (12 hex digits of its SHA-1): tells studies apart in
+        Dask task keys and recording ids.
+
+        Returns
+        -------
+        str
+        """
+        return hashlib.sha1(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()[:12]
+
     def matches_first_form(self, old: Any) -> bool:
         """Whether a ``study.json`` of the form before :data:`IDENTITY_FORM` has these settings.
 
@@ -474,7 +484,7 @@ def _dask_results(
         threads = max(1, sum(client.nthreads().values()))
         if info is not None:
             info["workers"] = threads
-        digest = hashlib.sha1(json.dumps(cfg.identity(), sort_keys=True).encode()).hexdigest()[:12]
+        digest = cfg.digest()
 
         def submit(s: int) -> Any:
             return client.submit(

@@ -7,8 +7,6 @@ The recordings' content is :mod:`~mpcgraph_lib.recording`'s; the folder's layout
 
 from __future__ import annotations
 
-import hashlib
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -107,8 +105,7 @@ def write_study_recording(folder: StudyFolder, cfg: Any, done: dict[int, dict[st
 
 
 def _study_id(cfg: Any) -> str:
-    digest = hashlib.sha1(json.dumps(cfg.identity(), sort_keys=True).encode()).hexdigest()[:12]
-    return f"{cfg.scenario.name}-{cfg.method}-study-{digest}"
+    return f"{cfg.scenario.name}-{cfg.method}-study-{cfg.digest()}"
 
 
 def _study_text(cfg: Any, runs: list[dict[str, Any]]) -> str:
