@@ -315,7 +315,8 @@ def recording_table(runs: int, diff_runs: int) -> dict:
     load, unlike a study's wall time): each seed is run with ``record="none"`` and with
     ``record="all"`` one after the other (predictions kept and the full ``.rrd`` made), and
     ``study.rrd`` is built from those runs as :func:`run_many` builds it.  The fully actuated
-    vessel at SNR 1 (the paper's noise) and the differential one at SNR 0.25 (a third fail)."""
+    vessel at SNR 1 (the paper's noise) and the differential one at SNR 0.25 (a third fail).  Then
+    the same seeds as whole studies, without and with recording (:func:`study_wall_times`)."""
     rows = []
     for name, snr, n in (("fully-actuated", 1.0, runs), ("differential", 0.25, diff_runs)):
         sc = scenarios.get_scenario(name)
@@ -341,6 +342,7 @@ def recording_table(runs: int, diff_runs: int) -> dict:
             study_cpu = time.process_time() - t0
             study_mb = folder.recording.stat().st_size / 1e6
         extra = np.array(recorded) - np.array(plain)
+        wall = study_wall_times(cfg, n)
         rows.append(
             {
                 "scenario": name,
@@ -353,9 +355,30 @@ def recording_table(runs: int, diff_runs: int) -> dict:
                 "run_rrd_MB_median": float(np.median(sizes)) / 1e6,
                 "study_rrd_cpu_s": study_cpu,
                 "study_rrd_MB": study_mb,
+                **wall,
             }
         )
     return {"rows": rows}
+
+
+def study_wall_times(cfg: montecarlo.StudyConfig, n: int, repeats: int = 2) -> dict:
+    """The wall time of a whole study (2 workers, ``run_many`` as ``mpcgraph montecarlo`` calls it)
+    with ``record="none"`` and with the default ``record="failures"`` on the same seeds, one after
+    the other, ``repeats`` times in turn; each mode's fastest, and the extra of recording in s and %
+    (``study.rrd`` written at the end included)."""
+    times: dict[str, list[float]] = {"none": [], "failures": []}
+    with tempfile.TemporaryDirectory() as d:
+        for i in range(repeats):
+            for mode in times:
+                t0 = time.perf_counter()
+                montecarlo.run_many(cfg, n, Path(d) / f"{mode}-{i}", workers=2, progress=False, record=mode)
+                times[mode].append(time.perf_counter() - t0)
+    plain, rec = min(times["none"]), min(times["failures"])
+    return {
+        "study_wall_s_record_none": plain,
+        "study_wall_s_record_failures": rec,
+        "study_wall_extra_percent": 100 * (rec - plain) / plain,
+    }
 
 
 #: issue 14's targets per vessel (medians on a 2-core machine): NMPC median per step in ms and
@@ -432,6 +455,12 @@ def print_recording(results: dict) -> None:
                 f"(+{r['recording_extra_percent_median']:.1f} %), run.rrd {r['run_rrd_MB_median']:.2f} MB; "
                 f"study.rrd of these runs {r['study_rrd_cpu_s']:.2f} s, {r['study_rrd_MB']:.2f} MB"
             )
+            if "study_wall_s_record_none" in r:
+                print(
+                    f"  {'':16s} the whole study, 2 workers, wall (fastest of 2): --record none "
+                    f"{r['study_wall_s_record_none']:.1f} s, --record failures {r['study_wall_s_record_failures']:.1f} s "
+                    f"({r['study_wall_extra_percent']:+.1f} %)"
+                )
 
 
 def print_results(results: dict) -> None:

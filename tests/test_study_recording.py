@@ -2,7 +2,7 @@
 ``runs/<seed>.rrd`` equal to what ``mpcgraph run`` writes, a resumed study records each seed once,
 and one or two workers record the same.
 
-The study is the paper's fully actuated scenario at SNR 0.05 (strong noise), seeds 0-3: seed 3
+The study is the paper's fully actuated scenario at SNR 0.05 (strong noise), seeds 0-5: seed 3
 collides, the others reach the goal (checked, since the tests need both kinds).
 """
 
@@ -22,7 +22,7 @@ from mpcgraph_lib.montecarlo import StudyConfig, read_results, run_many
 
 SC = scenarios.get_scenario("fully-actuated")
 SNR = 0.05
-RUNS = 4
+RUNS = 6
 
 
 @pytest.fixture(scope="module")
