@@ -9,7 +9,10 @@ and makes the graph follow the water the vessel fits through:
   the footprint being the hull's radius, 0 in the paper's setting); the *eroded
   water* is the free water shrunk by ``r``, and each of its connected parts is a body of
   water the vessel's centre can cross;
-* within each such part, graph components are joined by a breadth-first search over the
+* within each part that holds the start or the goal (every part, for a graph without them;
+  water the mission cannot reach is left as sampled, and the repair's arrays span only a
+  window around the parts it joins, so its work is in proportion to them, not to the map),
+  graph components are joined by a breadth-first search over the
   grid cells that are free and meet the part, from the largest component to the nearest
   cell of another one; along the path, new nodes are seeded as two-cell dominoes (each
   sharing a cell with the node before it, so that consecutive nodes overlap with positive
@@ -21,8 +24,8 @@ and makes the graph follow the water the vessel fits through:
   meeting the eroded water is free (``sqrt(2) delta / k < vessel_width / 2``), so a passage of
   the eroded water always becomes a chain of free cells.
 
-:func:`narrowest_gap` measures the widest passage joining two points (the bottleneck of
-the free water's distance to land) for the error message of an unreachable goal.
+:func:`~mpcgraph_lib.passages.narrowest_gap` measures the widest passage joining two points
+(the bottleneck of the free water's distance to land): the width of each bridge made.
 """
 
 from __future__ import annotations
@@ -35,21 +38,20 @@ from typing import Any
 
 import numpy as np
 import shapely
-from scipy import ndimage, sparse
+from scipy import sparse
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from .cellgrid import RASTER_CHUNK_CELLS, CellBlocker, CellGrid, expand_along, grow_square, overlap_pairs
 from .errors import ConfigError
 from .maps import Map
+from .passages import narrowest_gap
 from .resources import memory_available
 
 __all__ = [
     "RepairNode",
     "RepairStats",
-    "Gap",
     "eroded_water",
     "repair_steps",
-    "narrowest_gap",
     "MAX_REPAIR_CELLS",
     "REPAIR_BYTES_PER_CELL",
     "check_repair_size",
@@ -104,7 +106,8 @@ class RepairStats:
     radius_m : float
         Clearance need r in m (vessel_width / 2 + clearance): water is eroded by it.
     components_before, components_after : int
-        Graph components meeting the eroded water, before and after.
+        Graph components meeting the repaired parts of the eroded water (those holding the
+        required points; every part without points), before and after.
     narrowest_passage_m : float or None
         Narrowest water (twice the least distance to land, m) along the bridges made;
         ``None`` if none was needed.
@@ -207,8 +210,29 @@ def _cells_meeting(
     return np.concatenate(touch), np.concatenate(inside)
 
 
+def _parts_holding(parts: list[Any], pts: list[np.ndarray]) -> list[Any]:
+    """The parts of the eroded water a mission can use, in their order: each part holding a
+    required point, and for a point in none (nearer land than the clearance need) the part
+    nearest to it.  Water the mission cannot reach from its start or its goal is left as
+    sampled.  Without points: every part (a graph of all the water)."""
+    if not pts or not parts:
+        return parts
+    keep: set[int] = set()
+    for p in pts:
+        q = shapely.Point(*p)
+        hold = {i for i, part in enumerate(parts) if part.contains(q)}
+        keep |= hold or {min(range(len(parts)), key=lambda i: parts[i].distance(q))}
+    return [parts[i] for i in sorted(keep)]
+
+
 class _Water:
-    """The sampling grid against the eroded water: which cells meet which part, at any refinement."""
+    """The sampling grid against the eroded water: which cells meet which part, at any refinement.
+
+    The work is done in a *window* of the sampling grid, the cell range ``(i0, j0, i1, j1)``
+    of the cells meeting the parts, widened by ``pad`` cells (a node grown from a cell meeting
+    a part never reaches its edge): every array of the repair is the window's size, not the
+    grid's.
+    """
 
     def __init__(
         self,
@@ -219,32 +243,42 @@ class _Water:
         parts: list[Any],
         clearance: float,
         footprint: float = 0.0,
+        pad: int = 0,
     ):
         self.m, self.parts, self.blocked = m, parts, blocked
         self.x0, self.y0 = origin
         self.d = d
         self.blocks = CellBlocker(m, clearance, footprint)  # the sampling grid's own test
-        self.ny = blocked.shape[1]
+        nx, self.ny = blocked.shape
         self.touch, self.inside = [], []  # per part: flat base-cell ids (i * ny + j) meeting it; contained
         for p in parts:
             touch, inside = _cells_meeting(p, self.x0, self.y0, d, blocked.shape)
             self.touch.append(touch)
             self.inside.append(inside)
+        ti, tj = self.ij(np.concatenate([np.zeros(0, dtype=np.int64), *self.touch]))
+        if len(ti) == 0:
+            self.window: Cells = (0, 0, nx, self.ny)
+        else:
+            lo_i, lo_j = max(0, int(ti.min()) - pad), max(0, int(tj.min()) - pad)
+            self.window = (lo_i, lo_j, min(nx, int(ti.max()) + 1 + pad), min(self.ny, int(tj.max()) + 1 + pad))
+        self.cells = (self.window[2] - self.window[0]) * (self.window[3] - self.window[1])
 
     def ij(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cell indices ``(i, j)`` of flat base-cell ids."""
         return np.divmod(flat, self.ny)
 
     def level(self, k: int) -> tuple[np.ndarray, list[tuple[Cells, np.ndarray]]]:
-        """Blocked cells and, per part, the cells meeting it, on the grid refined by k.
+        """Blocked cells of the window and, per part, the cells meeting it, on the grid refined by k.
 
         Only coarse cells that meet a part are looked at finely: a path of the repair runs
         through cells meeting the eroded water, so the rest may stay coarse.  A part's cells
-        are a mask over its *window*, the cell range ``(i0, j0, i1, j1)`` of the cells meeting
-        it, so that the work on a part is in proportion to its extent, not to the grid's.
+        are a mask over its own window (cell range in the work window's fine cells) of the
+        cells meeting it, so that the work on a part is in proportion to its extent.
         """
         nx, ny = self.blocked.shape
-        blocked = np.repeat(np.repeat(self.blocked, k, axis=0), k, axis=1)
+        w0, w1, w2, w3 = self.window
+        oi, oj = w0 * k, w1 * k  # the work window's first fine cell on the refined grid
+        blocked = np.repeat(np.repeat(self.blocked[w0:w2, w1:w3], k, axis=0), k, axis=1)
         fd = (self.d[0] / k, self.d[1] / k)
         meets = []
         look = np.zeros(nx * ny, dtype=bool)
@@ -254,8 +288,8 @@ class _Water:
                 meets.append(((0, 0, 0, 0), np.zeros((0, 0), dtype=bool)))
                 continue
             i0, j0 = int(ti.min()) * k, int(tj.min()) * k
-            win = (i0, j0, (int(ti.max()) + 1) * k, (int(tj.max()) + 1) * k)
-            mask = np.zeros((win[2] - i0, win[3] - j0), dtype=bool)
+            win = (i0 - oi, j0 - oj, (int(ti.max()) + 1) * k - oi, (int(tj.max()) + 1) * k - oj)
+            mask = np.zeros((win[2] - win[0], win[3] - win[1]), dtype=bool)
             fi, fj = _sub_cells(ti[inside], tj[inside], k)
             mask[fi - i0, fj - j0] = True
             if k == 1:
@@ -272,7 +306,7 @@ class _Water:
         if k > 1:
             cand = np.flatnonzero(look & self.blocked.ravel())
             fi, fj = _sub_cells(*self.ij(cand), k)
-            blocked[fi, fj] = self.blocks(_boxes(self.x0, self.y0, fd, fi, fj))
+            blocked[fi - oi, fj - oj] = self.blocks(_boxes(self.x0, self.y0, fd, fi, fj))
         return blocked, meets
 
 
@@ -290,6 +324,13 @@ class _Nodes:
 
     def refine(self, factor: int) -> None:
         self.arr = self.arr * factor
+        self._node_at = None
+
+    def crop(self, window: Cells) -> None:
+        """Cell ranges relative to a window of the grid, clipped to it (a node outside is empty
+        there); the component labels stay those of the whole graph."""
+        i0, j0, i1, j1 = window
+        self.arr = np.clip(self.arr - np.array([i0, j0, i0, j0]), 0, np.array([i1 - i0, j1 - j0] * 2))
         self._node_at = None
 
     def add(self, c: Cells) -> None:
@@ -395,9 +436,13 @@ def _passage_width(
     return narrowest_gap(m, xy[0], xy[-1], res, window=(lo[0], lo[1], hi[0], hi[1])).width_m
 
 
-def _rect(origin: tuple[float, float], d: tuple[float, float], c: Cells) -> np.ndarray:
+def _repair_node(
+    n: int, c: Cells, off: tuple[int, int], origin: tuple[float, float], d: tuple[float, float], k: int, why: str
+) -> RepairNode:
+    """A new node, its cells given in the work window (first cell ``off`` of the refined grid)."""
+    g = (c[0] + off[0], c[1] + off[1], c[2] + off[0], c[3] + off[1])
     x0, y0 = origin
-    return np.array([x0 + c[0] * d[0], y0 + c[1] * d[1], x0 + c[2] * d[0], y0 + c[3] * d[1]])
+    return RepairNode(n, g, np.array([x0 + g[0] * d[0], y0 + g[1] * d[1], x0 + g[2] * d[0], y0 + g[3] * d[1]]), k, why)
 
 
 def _split(nodes: _Nodes, shape: tuple[int, int], meets: list[tuple[Cells, np.ndarray]], free: np.ndarray) -> int:
@@ -461,20 +506,21 @@ def repair_steps(
     """
     t0 = time.perf_counter()
     rng = np.random.default_rng([int(seed), 0x5EED])
-    parts = eroded_water(m, radius)
-    nodes = _Nodes(cells)
-    nx, ny = blocked.shape
-    levels = _refinement_levels(max_side, cell_size, radius - clearance - footprint, nx * ny)
     pts = [np.asarray(p, dtype=float).reshape(2) for p in points]
-    water = _Water(m, origin, cell_size, blocked, parts, clearance, footprint)
+    parts = _parts_holding(eroded_water(m, radius), pts)
+    nodes = _Nodes(cells)
+    pad = math.ceil(max_side / min(cell_size) + 1e-9) + 2
+    water = _Water(m, origin, cell_size, blocked, parts, clearance, footprint, pad)
+    nodes.crop(water.window)
+    levels = _refinement_levels(max_side, cell_size, radius - clearance - footprint, water.cells)
     fine_blocked, meets = water.level(1)
-    before = _split(nodes, (nx, ny), meets, ~blocked)
+    before = _split(nodes, fine_blocked.shape, meets, ~fine_blocked)
     narrowest: float | None = None
     k_used = 1
     unresolved = 0
     for k in levels:
         if k > 1:
-            check_repair_memory(nx * ny, k)
+            check_repair_memory(water.cells, k)
             fine_blocked, meets = water.level(k)
             nodes.refine(k // k_used)
             k_used = k
@@ -482,13 +528,14 @@ def repair_steps(
         d = (cell_size[0] / k, cell_size[1] / k)
         shape = fine_blocked.shape
         max_cells = (max(1, int(max_side / d[0] + 1e-9)), max(1, int(max_side / d[1] + 1e-9)))
+        off = (water.window[0] * k, water.window[1] * k)  # the window's first cell on the refined grid
 
         unresolved = 0
         for pi, part in enumerate(parts):
             win, mk = meets[pi]  # the part's cells in its window: the work below is in proportion to it
             adm = mk & ~fine_blocked[win[0] : win[2], win[1] : win[3]]
             inside = [p for p in pts if part.contains(shapely.Point(*p))]
-            unresolved += yield from _cover(inside, nodes, grid, rng, max_cells, origin, d, k)
+            unresolved += yield from _cover(inside, nodes, grid, rng, max_cells, origin, d, k, off)
             search = _PathSearch(adm)
             while True:
                 own = nodes.owner(shape, win)
@@ -501,11 +548,11 @@ def repair_steps(
                     unresolved += 1
                     break
                 path = [(i + win[0], j + win[1]) for i, j in path]
-                width = _passage_width(m, path, origin, d, radius)
+                width = _passage_width(m, [(i + off[0], j + off[1]) for i, j in path], origin, d, radius)
                 narrowest = width if narrowest is None else min(narrowest, width)
                 for c in _bridge(path, grid, rng, max_cells):
                     nodes.add(c)
-                    yield RepairNode(len(nodes.arr) - 1, c, _rect(origin, d, c), k, "bridge")
+                    yield _repair_node(len(nodes.arr) - 1, c, off, origin, d, k, "bridge")
         if unresolved == 0:
             break
     yield RepairStats(
@@ -611,13 +658,16 @@ def _cover(
     origin: tuple[float, float],
     d: tuple[float, float],
     k: int,
+    off: tuple[int, int],
 ) -> Generator[RepairNode, None, int]:
-    """Seed a node in the cell of every point (m) that no node holds; returns how many could not be."""
+    """Seed a node in the cell of every point (m) that no node holds; returns how many could not be.
+
+    ``grid`` is the work window, whose first cell is ``off`` on the grid refined by ``k``."""
     shape = grid.blocked.shape
     missed = 0
     for p in pts:
-        i = min(max(int((p[0] - origin[0]) / d[0]), 0), shape[0] - 1)
-        j = min(max(int((p[1] - origin[1]) / d[1]), 0), shape[1] - 1)
+        i = min(max(int((p[0] - origin[0]) / d[0]) - off[0], 0), shape[0] - 1)
+        j = min(max(int((p[1] - origin[1]) / d[1]) - off[1], 0), shape[1] - 1)
         if nodes.owner(shape)[i, j] >= 0:
             continue
         sq = grow_square(grid, i, j, 0, 0)
@@ -626,142 +676,5 @@ def _cover(
             continue
         c = _grow(grid, sq, rng, max_cells)
         nodes.add(c)
-        yield RepairNode(len(nodes.arr) - 1, c, _rect(origin, d, c), k, "cover")
+        yield _repair_node(len(nodes.arr) - 1, c, off, origin, d, k, "cover")
     return missed
-
-
-def _saddle(dist: np.ndarray, lo: float, hi: float, ca: tuple[int, int], cb: tuple[int, int]) -> tuple[int, int] | None:
-    """The cell where the water around ``ca`` first meets the water around ``cb`` as the level falls.
-
-    ``ca`` and ``cb`` lie in different 4-connected parts of ``dist >= hi`` and in one part of
-    ``dist >= lo``.  The cells with ``lo <= dist < hi`` are added in decreasing distance to
-    land (a union-find over the parts at ``hi`` and the added cells); the cell whose addition
-    joins the two parts is the narrowest place of the best path (a saddle of the distance
-    field).  Cells along the shore at the same distance elsewhere never join the two parts,
-    so they are never named (the rule before picked any of them: for a wall with one gap it
-    named the workspace's corner).
-
-    Parameters
-    ----------
-    dist : (nx, ny) ndarray
-        Distance to land of every raster cell, m.
-    lo, hi : float
-        Levels (m) at which ``ca`` and ``cb`` are, and are not, joined.
-    ca, cb : tuple of int
-        Raster cells of the two points.
-
-    Returns
-    -------
-    tuple of int or None
-        The saddle cell, or ``None`` if the cells in ``[lo, hi)`` do not join the points.
-    """
-    lab_hi, n_hi = ndimage.label(dist >= hi)
-    bi, bj = np.nonzero((dist >= lo) & (dist < hi))
-    order = np.argsort(-dist[bi, bj], kind="stable")
-    parent = np.arange(n_hi + 1 + len(bi))
-    added = np.zeros(dist.shape, dtype=np.int64)  # id of an added cell, 0: not added
-
-    def find(x: int) -> int:
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = int(parent[x])
-        return x
-
-    ra, rb = int(lab_hi[ca]), int(lab_hi[cb])
-    nx, ny = dist.shape
-    for k in order:
-        i, j = int(bi[k]), int(bj[k])
-        me = n_hi + 1 + int(k)
-        added[i, j] = me
-        for ni, nj in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
-            if 0 <= ni < nx and 0 <= nj < ny:
-                other = int(lab_hi[ni, nj]) or int(added[ni, nj])
-                if other:
-                    parent[find(other)] = find(me)
-        if find(ra) == find(rb):
-            return i, j
-    return None
-
-
-@dataclass(frozen=True)
-class Gap:
-    """The widest water passage joining two points.
-
-    Attributes
-    ----------
-    width_m : float
-        Its narrowest width in m (twice the least distance to land along the best path);
-        0 when the points lie in different water bodies.
-    where : tuple of float
-        ``(x, y)`` in m of that narrowest place (nan when there is none).
-    """
-
-    width_m: float
-    where: tuple[float, float]
-
-
-def narrowest_gap(
-    m: Map,
-    a: Sequence[float],
-    b: Sequence[float],
-    resolution: float,
-    window: tuple[float, float, float, float] | None = None,
-) -> Gap:
-    """The bottleneck of the free water between two points (the passage a vessel would need).
-
-    Among all water paths from ``a`` to ``b``, the one whose least distance to land is the
-    largest; that distance, doubled, is the narrowest width the vessel must pass.  Computed
-    on a raster of cell side ``resolution`` by bisection over the distance transform.
-
-    Parameters
-    ----------
-    m : Map
-        The map.
-    a, b : (2,) sequence of float
-        The two points in m.
-    resolution : float
-        Raster cell side in m.
-    window : (4,) tuple of float, optional
-        Look only at the water inside ``[xmin, ymin, xmax, ymax]`` (m); default the map.
-
-    Returns
-    -------
-    Gap
-    """
-    xmin, ymin, xmax, ymax = m.bounds if window is None else window
-    nx, ny = max(2, math.ceil((xmax - xmin) / resolution)), max(2, math.ceil((ymax - ymin) / resolution))
-    xs = xmin + (np.arange(nx) + 0.5) * (xmax - xmin) / nx
-    ys = ymin + (np.arange(ny) + 0.5) * (ymax - ymin) / ny
-    X, Y = np.meshgrid(xs, ys, indexing="ij")
-    water = m.is_free(X, Y)
-    h = ((xmax - xmin) / nx, (ymax - ymin) / ny)
-    pad = np.pad(water, 1) if window is None else np.pad(water, 1, mode="edge")  # a window's edge is not land
-    dist = ndimage.distance_transform_edt(pad, sampling=h)[1:-1, 1:-1]
-
-    def cell(p: Sequence[float]) -> tuple[int, int]:
-        return min(max(int((p[0] - xmin) / h[0]), 0), nx - 1), min(max(int((p[1] - ymin) / h[1]), 0), ny - 1)
-
-    ca, cb = cell(a), cell(b)
-
-    def joined(t: float) -> tuple[bool, np.ndarray]:
-        lab, _ = ndimage.label(dist >= t)
-        return bool(lab[ca] > 0 and lab[ca] == lab[cb]), lab
-
-    lo, hi = 0.0, float(min(dist[ca], dist[cb]))
-    if not joined(1e-12)[0]:
-        return Gap(0.0, (math.nan, math.nan))
-    if joined(hi)[0]:  # the narrowest place is an end point itself (the one nearer to land)
-        i, j = ca if dist[ca] <= dist[cb] else cb
-        return Gap(2.0 * hi, (float(xs[i]), float(ys[j])))
-    while hi - lo > 0.05 * min(h):
-        mid = 0.5 * (lo + hi)
-        if joined(mid)[0]:
-            lo = mid
-        else:
-            hi = mid
-    where = _saddle(dist, max(lo, 1e-12), hi, ca, cb)
-    if where is None:  # cannot happen: the cells in [lo, hi) join a and b, as joined(lo) says
-        i, j = ca
-    else:
-        i, j = where
-    return Gap(2.0 * lo, (float(xs[i]), float(ys[j])))

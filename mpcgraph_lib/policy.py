@@ -23,10 +23,10 @@ import shapely
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra, shortest_path
 
-from .connectivity import narrowest_gap
 from .errors import PlanningError
 from .graph import NeighborhoodGraph, clearance_radius, edge_cost, overlap_pairs, rects_containing
 from .maps import Map
+from .passages import narrowest_gap
 
 __all__ = ["Policy", "plan", "min_hop_nodes", "GOAL_AREA_RATIO"]
 

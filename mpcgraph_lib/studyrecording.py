@@ -38,7 +38,17 @@ def check_record(record: Any) -> str:
 
 
 def save_run_recordings(folder: StudyFolder, row: dict[str, Any]) -> None:
-    """Write a finished run's recovery places and its recording (both popped from ``row``), atomically."""
+    """Write a finished run's recovery places and its recording (both popped from ``row``), atomically.
+
+    Parameters
+    ----------
+    folder : StudyFolder
+        The study folder: ``trajectories/seed_NNNNNN_recoveries.npy`` (rows ``[t, x, y]`` in s,
+        m, m) and ``runs/<seed>.rrd`` are written in it.
+    row : dict
+        The run's result as :func:`~mpcgraph_lib.montecarlo.run_one_seed` returns it; its
+        ``recovery_xy``, ``rrd`` and ``path`` are removed, the rest is left for ``results.csv``.
+    """
     rec_xy, rrd = row.pop("recovery_xy", None), row.pop("rrd", None)
     row.pop("path", None)
     if rec_xy is not None and len(rec_xy):
@@ -49,7 +59,16 @@ def save_run_recordings(folder: StudyFolder, row: dict[str, Any]) -> None:
 
 
 def check_same_run(old: dict[str, Any], new: dict[str, Any], note: Callable[[str], None]) -> None:
-    """Note it when a run made again for its recording does not end as it did (it always should)."""
+    """Note it when a run made again for its recording does not end as it did (it always should).
+
+    Parameters
+    ----------
+    old, new : dict
+        The stored row of ``results.csv`` and the row of the run made again (same seed).
+    note : callable
+        Called with one line naming the seed and what differs (success, reason, steps,
+        recoveries) when they differ; not called otherwise.
+    """
     keys = ("success", "reason", "steps", "recoveries")
     if any(str(old[k]) != str(new[k]) for k in keys):
         note(

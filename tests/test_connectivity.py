@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from mapdocs import collection, feature, ring
 
-from mpcgraph_lib import connectivity, graph, maps, policy
+from mpcgraph_lib import connectivity, graph, maps, passages, policy
 from mpcgraph_lib.errors import PlanningError
 from mpcgraph_lib.scenarios import get_scenario
 from mpcgraph_lib.vessels import load_vessel
@@ -84,10 +84,10 @@ def test_too_narrow_water_names_the_gap():
 
 def test_narrowest_gap_measures_the_channel():
     m = water_map(DIAGONAL, delta=2.0, max_side=8.0)
-    gap = connectivity.narrowest_gap(m, START, GOAL, 0.1)
+    gap = passages.narrowest_gap(m, START, GOAL, 0.1)
     assert abs(gap.width_m - 3.0) < 0.2
     strip = water_map(shapely.box(0, 0, 15, 5), 1.0, 4.0)  # a 5 m wide strip: its width, wherever on the mid-line
-    assert abs(connectivity.narrowest_gap(strip, (2.5, 2.5), (12.5, 2.5), 0.1).width_m - 5.0) < 0.3
+    assert abs(passages.narrowest_gap(strip, (2.5, 2.5), (12.5, 2.5), 0.1).width_m - 5.0) < 0.3
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -228,3 +228,31 @@ def test_property_the_error_names_a_point_within_one_cell_of_the_gap(case, seed)
         return
     _, x, y = named_point(msg)
     assert gap.distance(shapely.Point(x, y)) <= g.params.delta_resolved, (msg, gap.bounds)
+
+
+def test_the_repair_joins_only_the_water_the_mission_is_in_and_works_in_a_window_around_it(monkeypatch):
+    """Two copies of the diagonal-channel water, 160 m apart, joined by a 0.4 m gully the vessel
+    (1 m wide) cannot use: a mission in the lower one gets its channel bridged, the upper water is
+    left as sampled, and the refined grids span a window around the lower water (a quarter of
+    the map); a graph without start and goal repairs both."""
+    far = shapely.affinity.translate(DIAGONAL, 0.0, 160.0)
+    gully = shapely.box(9.8, 11.0, 10.2, 163.0)
+    m = water_map(shapely.union_all([DIAGONAL, far, gully]), delta=2.0, max_side=8.0, name="two-waters")
+    cfg = graph.config_for_map(m, vessel_width=1.0)
+    worked: list[int] = []
+    real = connectivity.check_repair_memory
+    monkeypatch.setattr(connectivity, "check_repair_memory", lambda n, k: worked.append(n) or real(n, k))
+
+    g = graph.build_graph(m, cfg, 0, points=(START, GOAL))
+    new = g.rects[g.n_sampled :]
+    assert len(new) > 0 and g.repair.level > 1 and g.repair.unresolved == 0
+    assert np.all(new[:, 3] <= 40.0 + 1e-9), "a node was added in water the mission cannot reach"
+    route_is_sound(m, g, policy.plan(g, START, GOAL, m))
+    grid_cells = (40 / 2) * (200 / 2)
+    assert worked and max(worked) <= grid_cells / 3, (worked, grid_cells)
+
+    worked.clear()
+    whole = graph.build_graph(m, cfg, 0)
+    added = whole.rects[whole.n_sampled :]
+    assert np.any(added[:, 1] >= 160.0) and np.any(added[:, 3] <= 40.0)  # both channels bridged
+    assert whole.repair.unresolved == 0 and max(worked) >= 0.8 * grid_cells  # the extent of both waters

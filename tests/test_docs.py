@@ -12,35 +12,20 @@ import dataclasses
 import importlib
 import importlib.util
 import inspect
+import pkgutil
 import re
+from pathlib import Path
 
 import pytest
 
-PUBLIC_MODULES = [
-    "vessels",
-    "maps",
-    "shoreline",
-    "graph",
-    "policy",
-    "terminal",
-    "ocp",
-    "mpc",
-    "codegen",
-    "hpipm",
-    "interrupts",
-    "study",
-    "simulate",
-    "noise",
-    "sea",
-    "studyfolder",
-    "scenarios",
-    "outputs",
-    "files",
-    "reproduce",
-    "errors",
-    "trajectory",
-    "tracking",
-]
+import mpcgraph_lib
+
+#: every module of the package (``plotting`` needs matplotlib, an optional extra: tested when present)
+PUBLIC_MODULES = sorted(
+    m.name.removeprefix("mpcgraph_lib.")
+    for m in pkgutil.walk_packages([str(Path(mpcgraph_lib.__file__).parent)], "mpcgraph_lib.")
+    if not m.name.startswith("mpcgraph_lib.plotting")
+)
 OPTIONAL_MODULES = [
     "plotting",
     "plotting.style",
@@ -50,8 +35,6 @@ OPTIONAL_MODULES = [
     "plotting.runs",
     "plotting.terminal",
     "plotting.montecarlo",
-    "montecarlo",
-    "recording",
 ]  # tested when present
 
 SECTION = re.compile(r"^(?P<title>[A-Z][A-Za-z ]+)\n-{3,}\s*$", re.M)
