@@ -91,6 +91,10 @@ class Scenario:
         Ocean current and wind of the plant (:mod:`~mpcgraph_lib.sea`), unknown to the NMPC;
         ``None`` (the paper's setting): calm water.  A calm :class:`~mpcgraph_lib.sea.Sea`
         (no current, no wind) becomes ``None``.
+    tracking : MPCConfig or None
+        The trajectory baseline's own tracking NMPC settings (weights, horizon; its sampling
+        time must be ``mpc.dt``), e.g. tuned for it (:mod:`~mpcgraph_lib.tuning`); ``None``:
+        MPC-Graph's ``mpc``, as the baseline of notebook 10 has it.
     description : str
         Free text.
     """
@@ -111,6 +115,7 @@ class Scenario:
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     footprint: str = "centre"
     sea: Sea | None = None
+    tracking: MPCConfig | None = None
     description: str = ""
 
     def __post_init__(self) -> None:
@@ -119,6 +124,12 @@ class Scenario:
         check_footprint(self.footprint)
         if self.sea is not None and not isinstance(self.sea, Sea):
             raise ConfigError(f"sea must be a Sea or None, got {self.sea!r}", arguments=("sea",))
+        if self.tracking is not None and not (isinstance(self.tracking, MPCConfig) and self.tracking.dt == self.mpc.dt):
+            raise ConfigError(
+                f"tracking must be None or an MPCConfig with the scenario's sampling time dt = {self.mpc.dt!r} s, "
+                f"got {self.tracking!r}",
+                arguments=("tracking",),
+            )
         if self.sea is not None and self.sea.calm:  # calm water is the plant without a sea, bit for bit
             object.__setattr__(self, "sea", None)
         if isinstance(self.graph, dict):  # a dictionary of graph settings becomes typed overrides

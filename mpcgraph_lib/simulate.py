@@ -39,7 +39,7 @@ from .noise import MAX_SNR_DB, NOISE_POWER, ActuatorNoise
 from .policy import Policy, plan
 from .scenarios import Scenario, scenario_graph
 from .sea import SeaPlant
-from .terminal import NoTerminalIngredients, TerminalIngredients, terminal_ingredients
+from .terminal import TerminalIngredients, terminal_for
 from .vessels import CASADI, Vessel, discrete_step, error_state, load_vessel
 
 __all__ = [
@@ -286,16 +286,7 @@ def prepare(scenario: Scenario) -> Mission:
     sx, sy, spsi = scenario.start
     pol = plan(g, (sx, sy), scenario.goal, m)
     _check_goal_square(pol, scenario.mpc.margin[0], g.params.config.footprint_radius)
-    Q, R = scenario.mpc.weights(v)
-    term: TerminalIngredients | None = None
-    reason = ""
-    if scenario.mpc.terminal == "lqr":
-        try:
-            term = terminal_ingredients(v, Q, R)
-        except NoTerminalIngredients as exc:
-            reason = str(exc)
-    else:
-        reason = "terminal = 'scaled-q' in the MPC configuration"
+    term, reason = terminal_for(v, scenario.mpc)
     mpc = NodeMPC(v, scenario.mpc, term)
     plant = NumpyFunction(plant_function(v, scenario.mpc.dt, scenario.plant_substeps))
     sea = None if scenario.sea is None else SeaPlant(v, scenario.sea, scenario.mpc.dt, scenario.plant_substeps)
@@ -414,7 +405,7 @@ class WarmStartedController:
         try:
             res = solve(self.warm)
         except Exception as exc:  # noqa: BLE001 - a crashing solve is a failed solve, not a crashed study
-            res = failed_result(self.mission, x, exc)
+            res = failed_result(self.mission, x, exc, self.solver.config.horizon)
         if res.warm is not None:
             self.warm = res.warm
         return res
@@ -482,7 +473,7 @@ class _RunLog:
     ``k`` inputs and ``k + 1`` states are logged; the arrays hold ``k_max + 1`` of each.
     """
 
-    def __init__(self, x0: np.ndarray, k_max: int, m: int, horizon: int, predictions: bool) -> None:
+    def __init__(self, x0: np.ndarray, k_max: int, m: int, predictions: bool) -> None:
         n = k_max + 1
         self.X = np.empty((n + 1, 6))
         self.X[0] = x0
@@ -490,7 +481,8 @@ class _RunLog:
         self.F_cmd, self.F_applied = np.empty((n, m)), np.empty((n, m))
         self.solve_ms, self.slack = np.empty(n), np.empty(n)
         self.mpc_ok = np.empty(n, dtype=bool)
-        self.prediction = np.empty((n, horizon + 1, 2)) if predictions else None
+        self.predictions = predictions
+        self.prediction: np.ndarray | None = None  # allocated at the first step: the controller's horizon
         self.k = 0  # inputs logged
         self.n_node = 0
         self.recoveries = 0
@@ -508,7 +500,9 @@ class _RunLog:
         self.solve_ms[k] = res.solve_s * 1e3
         self.mpc_ok[k] = ok
         self.slack[k] = res.slack_max
-        if self.prediction is not None:
+        if self.predictions:
+            if self.prediction is None:
+                self.prediction = np.empty((len(self.F_cmd), len(res.X), 2))
             self.prediction[k] = res.X[:, :2]
         self.X[k + 1] = x_next
         self.k = k + 1
@@ -639,7 +633,7 @@ def run_mission(
     ctl = controller if controller is not None else NodeMPCController(mission)
     disturb = noise.process(rng) if noise is not None else None
     sea = mission.sea_plant.run(seed) if mission.sea_plant is not None else None  # its own random stream
-    log = _RunLog(x, k_max, mission.vessel.n_thrusters, sc.mpc.horizon, record_predictions)
+    log = _RunLog(x, k_max, mission.vessel.n_thrusters, record_predictions)
     reason, fails_in_row = "timeout", 0
     for k in range(k_max + 1):
         # invariant: log.k == k inputs and k + 1 states logged; every iteration logs one node
@@ -662,7 +656,7 @@ def run_mission(
         res = ctl.control(x, node)
         ok = bool(res.success and math.isfinite(float(np.sum(res.F))))
         fails_in_row = 0 if ok else fails_in_row + 1
-        if fails_in_row > sc.mpc.horizon:
+        if fails_in_row > len(res.U):  # failed for a whole horizon of the controller's NMPC
             reason = "solver"
             break
         F = res.F if ok else ctl.fallback(x)
@@ -674,7 +668,7 @@ def run_mission(
     return run
 
 
-def failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> MPCResult:
+def failed_result(mission: Mission, x: np.ndarray, exc: BaseException, horizon: int | None = None) -> MPCResult:
     """The result of a solve that raised: failed, zero thrust, the state held over the horizon.
 
     Parameters
@@ -685,12 +679,15 @@ def failed_result(mission: Mission, x: np.ndarray, exc: BaseException) -> MPCRes
         Measured state (m, m, rad, m/s, m/s, rad/s).
     exc : BaseException
         What the solve raised (its first line becomes the status).
+    horizon : int, optional
+        The NMPC's horizon (steps); default the scenario's ``mpc.horizon``.
 
     Returns
     -------
     MPCResult
     """
-    N, m = mission.scenario.mpc.horizon, mission.vessel.n_thrusters
+    N = mission.scenario.mpc.horizon if horizon is None else horizon
+    m = mission.vessel.n_thrusters
     return MPCResult(
         F=np.zeros(m),
         X=np.repeat(x[None, :], N + 1, axis=0),

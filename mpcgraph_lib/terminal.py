@@ -46,6 +46,7 @@ __all__ = [
     "TerminalIngredients",
     "NoTerminalIngredients",
     "terminal_ingredients",
+    "terminal_for",
     "linearize",
     "pbh_uncontrollable_modes",
     "is_stabilizable",
@@ -593,3 +594,30 @@ def _compute(
         shell = np.vstack([shell, d])
     alpha = shrink * level
     return TerminalIngredients(A=A, B=B, Q=Q, R=R, K=K, eig_AK=eig, kappa=kappa, P=P, alpha_1=a1, alpha=alpha)
+
+
+def terminal_for(vessel: Vessel, config: Any) -> tuple[TerminalIngredients | None, str]:
+    """The terminal ingredients an NMPC's settings ask for, or why there are none.
+
+    Parameters
+    ----------
+    vessel : Vessel
+        The vessel.
+    config : MPCConfig
+        The NMPC's settings: ``terminal`` (``"lqr"``: :func:`terminal_ingredients` of its
+        weights ``Q`` and ``R``, see :meth:`~mpcgraph_lib.ocp.MPCConfig.weights`).
+
+    Returns
+    -------
+    terminal : TerminalIngredients or None
+        ``None`` when the settings ask for none (``"scaled-q"``) or the vessel has none.
+    reason : str
+        Why there are none (empty when there are).
+    """
+    if config.terminal != "lqr":
+        return None, f"terminal = {config.terminal!r} in the MPC configuration"
+    Q, R = config.weights(vessel)
+    try:
+        return terminal_ingredients(vessel, Q, R), ""
+    except NoTerminalIngredients as exc:
+        return None, str(exc)

@@ -3,7 +3,9 @@
 The NMPC is MPC-Graph's (:mod:`mpcgraph_lib.mpc`) with another objective and no rectangle:
 the same prediction model, multiple shooting, horizon, sampling time, weights ``Q`` and ``R``,
 terminal weight ``P``, thrust bounds (hard) and softened surge and yaw-rate bounds with their
-margins, the same solver paths (real-time iteration with HPIPM, or IPOPT).  Over the horizon it
+margins, the same solver paths (real-time iteration with HPIPM, or IPOPT); a scenario's
+``tracking`` settings give it weights and a horizon of its own (with the terminal weight of
+those weights), e.g. tuned for it (:mod:`~mpcgraph_lib.tuning`).  Over the horizon it
 follows a *moving* reference ``x_ref,k`` sampled from the :class:`~mpcgraph_lib.trajectory.Trajectory`
 at ``t + k dt``::
 
@@ -35,7 +37,7 @@ from .errors import ConfigError, MpcGraphError
 from .mpc import MPCResult, NodeMPC, WarmStart
 from .ocp import MPCConfig, NodeOCP, transcribe_tracking
 from .simulate import Mission, Run, WarmStartedController, run_mission
-from .terminal import TerminalIngredients
+from .terminal import TerminalIngredients, terminal_for
 from .trajectory import Trajectory, TrajectoryConfig, plan_trajectory
 from .vessels import Vessel
 
@@ -158,7 +160,10 @@ def prepare_baseline(mission: Mission, config: TrajectoryConfig | None = None) -
     t0 = time.perf_counter()
     tr = plan_trajectory(pol.rects, pol.route, sc.start[:2], pol.goal, mission.vessel, cfg, start_heading=sc.start[2])
     plan_s = time.perf_counter() - t0
-    mpc = TrackingMPC(mission.vessel, sc.mpc, mission.terminal)
+    if sc.tracking is None:  # MPC-Graph's settings and terminal weight
+        mpc = TrackingMPC(mission.vessel, sc.mpc, mission.terminal)
+    else:
+        mpc = TrackingMPC(mission.vessel, sc.tracking, terminal_for(mission.vessel, sc.tracking)[0])
     return TrajectoryBaseline(mission=mission, config=cfg, trajectory=tr, mpc=mpc, plan_s=plan_s)
 
 
@@ -243,8 +248,8 @@ class TrackingController(WarmStartedController):
         -------
         MPCResult
         """
-        mission, cfg = self.baseline.mission, self.baseline.config
-        dt, N = mission.scenario.mpc.dt, mission.scenario.mpc.horizon
+        cfg = self.baseline.config
+        dt, N = self.baseline.mpc.config.dt, self.baseline.mpc.config.horizon
         t = self._k * dt
         self._k += 1
         ref0 = self.trajectory.reference(np.array([t - self.t_plan]))[0]
