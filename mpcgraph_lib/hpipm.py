@@ -171,7 +171,7 @@ def _qp_function(ocp: NodeOCP, name: str) -> Any:
     lo, hi = ocp.box_bounds(p)
     bs = list(ocp.box_states)
     for k in range(N):
-        xn = ocp.step(X[k], F[k])
+        xn = ocp.stage_step(X[k], F[k], p)
         out["B"].append(ca.vec(ca.jacobian(xn, F[k])))
         out["b"].append(xn - X[k + 1])
         if k > 0:
@@ -221,7 +221,7 @@ def _merit_function(ocp: NodeOCP, name: str) -> Any:
     s_sym, s_val = ca.vertcat(*slack_sym), ca.vertcat(*slack_val)
     J_s = ca.substitute(J, s_sym, s_val)
     X = [p[0:6]] + [w[list(ocp.x_idx[k])] for k in range(1, N + 1)]
-    gaps = sum(ca.sum1(ca.fabs(ocp.step(X[k], w[list(ocp.F_idx[k])]) - X[k + 1])) for k in range(N))
+    gaps = sum(ca.sum1(ca.fabs(ocp.stage_step(X[k], w[list(ocp.F_idx[k])], p) - X[k + 1])) for k in range(N))
     return ca.Function(name, [w, p], [J_s, gaps, s_val])
 
 

@@ -205,7 +205,7 @@ IDENTITY_FORM = 2
 _NOT_SETTINGS = ("description", "map", "vessel")
 #: Scenario fields added after identity form 2, with the value every study had before: at that
 #: value they are left out of the identity, so that the studies written before still resume.
-_ADDED_LATER: dict[str, Any] = {"footprint": "centre", "sea": None}
+_ADDED_LATER: dict[str, Any] = {"footprint": "centre", "sea": None, "estimate": "none"}
 
 
 def _repr_before_added_fields(sc: Scenario) -> str:

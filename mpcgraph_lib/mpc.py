@@ -49,6 +49,9 @@ class WarmStart:
     qp : ndarray or None
         ``sqp-hpipm``: the last QP's solution (multipliers and slacks), from which the next
         sample's QP starts (HPIPM's dual warm start); ``None``: a cold start.
+    observer : Any
+        What a disturbance observer carries to the next sample (issue 24's estimate,
+        :mod:`~mpcgraph_lib.estimate`); ``None`` without one.
     """
 
     w: np.ndarray | None = None
@@ -56,6 +59,7 @@ class WarmStart:
     lam_g: np.ndarray | None = None
     p: np.ndarray | None = None
     qp: np.ndarray | None = None
+    observer: Any = None
 
 
 @dataclass
@@ -92,6 +96,9 @@ class MPCResult:
         QPs of this solve that needed the robust HPIPM settings (real-time iteration).
     rescued : bool
         Whether the real-time iteration failed and IPOPT solved the full NLP instead.
+    current : (2,) ndarray or None
+        The water current the plan was predicted in (map frame, m/s: the observer's estimate,
+        :mod:`~mpcgraph_lib.estimate`); ``None`` for the NMPC unaware of the sea.
     """
 
     F: np.ndarray
@@ -107,6 +114,7 @@ class MPCResult:
     rescued: bool = False
     solve_cpu_s: float = 0.0
     qp_iterations: int = 0
+    current: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -389,16 +397,22 @@ class NodeMPC:
     def _unpack(self, wv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return wv[self.ocp.x_idx], wv[self.ocp.F_idx], wv[self.ocp.s_idx]
 
-    def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
+    def _roll(self, x0: np.ndarray, F: np.ndarray, p: np.ndarray | None) -> np.ndarray:
+        """The prediction model's states ``x_1 .. x_N`` as columns, in the current of ``p`` if it has one."""
+        if self.ocp.current is None or p is None:
+            return self._rollout(x0, F)
+        return self._rollout(x0, F, p[self.ocp.current])
+
+    def _initial_guess(self, x0: np.ndarray, p: np.ndarray | None = None) -> np.ndarray:
         """Zero thrust and the prediction model's coasting response from the measured state."""
         ocp = self.ocp
         w = np.zeros(ocp.n_w)
         w[ocp.x_idx[0]] = x0
-        X = self._rollout(x0, np.zeros((self.vessel.n_thrusters, self.config.horizon))).T
+        X = self._roll(x0, np.zeros((self.vessel.n_thrusters, self.config.horizon)), p).T
         w[ocp.x_idx[1:]] = X if np.all(np.isfinite(X)) else x0
         return w
 
-    def _shift(self, w: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    def _shift(self, w: np.ndarray, x0: np.ndarray, p: np.ndarray | None = None) -> np.ndarray:
         """Shift a solution one stage forward (the last stage repeated) and pin x_0 to the state.
 
         When the measured state is off the plan's prediction (a disturbance, noise), the states
@@ -410,18 +424,20 @@ class NodeMPC:
         predicted = out[self._x0]
         out[self._x0] = x0
         if np.max(np.abs(predicted - x0)) > 1e-2:  # m, rad, m/s, rad/s: well above model mismatch
-            X = self._rollout(x0, out[self._F_flat])  # (6, N): x_1 .. x_N as columns
+            X = self._roll(x0, out[self._F_flat], p)  # (6, N): x_1 .. x_N as columns
             if np.all(np.isfinite(X)):
                 out[self._x_rest] = X.ravel(order="F")
         return out
 
-    def _guess(self, x: np.ndarray, warm: WarmStart | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    def _guess(
+        self, x: np.ndarray, warm: WarmStart | None, p: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Primal and dual starting point: the shifted warm start, or the coasting guess without one."""
         if warm is None or warm.w is None:
-            return self._initial_guess(x), None, None
+            return self._initial_guess(x, p), None, None
         lam_x = warm.lam_x[self.ocp.w_shift] if warm.lam_x is not None else None
         lam_g = warm.lam_g[self.ocp.g_shift] if warm.lam_g is not None else None
-        return self._shift(warm.w, x), lam_x, lam_g
+        return self._shift(warm.w, x, p), lam_x, lam_g
 
     # -- public ------------------------------------------------------------------------------
     def parameters(
@@ -485,7 +501,7 @@ class NodeMPC:
 
     def _solve_parameters(self, x: np.ndarray, p: np.ndarray, warm: WarmStart | None, switched: bool) -> MPCResult:
         """The common part of a solve: warm start, the configured solver path, timing, result."""
-        w0, lam_x, lam_g = self._guess(x, warm)
+        w0, lam_x, lam_g = self._guess(x, warm, p)
         start = _Start(w0, p, lam_x, lam_g, switched, warm.qp if warm is not None else None)
         t0, c0 = time.perf_counter(), time.thread_time()
         try:
@@ -502,7 +518,7 @@ class NodeMPC:
         finite = bool(np.all(np.isfinite(sol.w)))
         success, status = sol.success and finite, sol.status if finite else f"{sol.status} (non-finite solution)"
         if success:
-            nxt = WarmStart(sol.w, sol.lam_x, sol.lam_g, p, sol.qp)
+            nxt = WarmStart(sol.w, sol.lam_x, sol.lam_g, p, sol.qp, warm.observer if warm is not None else None)
         else:  # keep the last good plan for the fallback
             nxt = dataclasses.replace(warm or WarmStart(), p=p)
         X, U, S = self._unpack(sol.w if finite else w0)
@@ -540,7 +556,7 @@ class NodeMPC:
         """
         if warm is None or warm.w is None:
             return np.zeros(self.vessel.n_thrusters), warm
-        nxt = WarmStart(self._shift(warm.w, np.asarray(x, dtype=float)), p=warm.p)
+        nxt = WarmStart(self._shift(warm.w, np.asarray(x, dtype=float), warm.p), p=warm.p, observer=warm.observer)
         _, U, _ = self._unpack(nxt.w)
         return U[0].copy(), nxt
 

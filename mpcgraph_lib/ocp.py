@@ -216,6 +216,9 @@ class NodeOCP:
         Where ``s_T`` is in ``w`` (-1 without a terminal set).
     soft : tuple of float
         ``(soft_l1, soft_l2)`` of the configuration.
+    current : slice or None
+        Where the water current ``V_c`` (map frame, m/s) is in ``p`` when the prediction model
+        has one (``step(x, F, c)``, ``rollout(x_0, F, c)``); ``None``: ``step(x, F)``.
     """
 
     nlp: dict[str, Any]
@@ -240,6 +243,26 @@ class NodeOCP:
     terminal_row: Any
     terminal_slack: int
     soft: tuple[float, float]
+    current: slice | None = None
+
+    def stage_step(self, x: Any, F: Any, p: Any) -> Any:
+        """The prediction model's next state at the parameters ``p`` (their current, if any).
+
+        Parameters
+        ----------
+        x : CasADi (6, 1) or array
+            State (m, m, rad, m/s, m/s, rad/s).
+        F : CasADi (m, 1) or array
+            Thruster forces in N.
+        p : CasADi or array
+            The problem's parameters.
+
+        Returns
+        -------
+        CasADi (6, 1)
+            ``step(x, F)``, or ``step(x, F, p[current])`` in a current.
+        """
+        return self.step(x, F) if self.current is None else self.step(x, F, p[self.current])
 
     @property
     def n_w(self) -> int:
@@ -290,7 +313,9 @@ def _terminal_weight(cfg: MPCConfig, terminal: TerminalIngredients | None, Qd: n
     return cfg.terminal_scale * np.diag(Qd), None
 
 
-def transcribe(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None = None) -> NodeOCP:
+def transcribe(
+    vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None = None, current: bool = False
+) -> NodeOCP:
     """Transcribe the NMPC of the module docstring into a :class:`NodeOCP` (multiple shooting).
 
     Parameters
@@ -301,6 +326,10 @@ def transcribe(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients 
         Horizon, weights, margins.
     terminal : TerminalIngredients or None, optional
         Chen–Allgöwer ingredients; ``None`` uses ``terminal_scale * Q`` and no terminal set.
+    current : bool, optional
+        Predict in a water current ``V_c`` (map frame, m/s) given as two more parameters
+        ``p[14:16]``, with the plant's current model (:func:`~mpcgraph_lib.sea.sea_derivative`;
+        issue 24's estimate).  ``False`` (default): the problem of before, unchanged.
 
     Returns
     -------
@@ -314,8 +343,14 @@ def transcribe(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients 
     P, alpha = _terminal_weight(cfg, terminal, Qd)
     use_set = alpha is not None and cfg.terminal_set
     xs, Fs = ca.SX.sym("x", nx), ca.SX.sym("F", nF)
-    step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
-    p = ca.SX.sym("p", nx + 4 + 3 + 1)
+    if current:
+        step = _current_step(vessel, cfg, xs, Fs)
+        p = ca.SX.sym("p", nx + 4 + 3 + 1 + 2)
+        model = (p[14:16],)
+    else:
+        step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
+        p = ca.SX.sym("p", nx + 4 + 3 + 1)
+        model = ()
     box = _SoftBox.of(vessel, cfg, p, rectangle=True)
     Q, R = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd))
     h_T = None
@@ -340,7 +375,7 @@ def transcribe(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients 
         ek = error_state(X[k], p[10:12], p[12], CASADI)
         J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
         J += box.penalty(Sk)
-        xn = step(X[k], Fk)
+        xn = step(X[k], Fk, *model)
         blocks.add_g(k, _GAP, X[k + 1] - xn, [0.0] * nx, [0.0] * nx)
         if k == 0:
             blocks.add_g(k, _PIN, X[0] - p[0:6], [0.0] * nx, [0.0] * nx)
@@ -353,7 +388,20 @@ def transcribe(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients 
     eN = error_state(X[N], p[10:12], p[12], CASADI)
     J += ca.mtimes([eN.T, ca.DM(P), eN])
     nlp = {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}
-    return _ocp(blocks, nlp, step, N, nF, P, alpha, box, h_T)
+    return _ocp(blocks, nlp, step, N, nF, P, alpha, box, h_T, slice(14, 16) if current else None)
+
+
+def _current_step(vessel: Vessel, cfg: MPCConfig, xs: Any, Fs: Any) -> Any:
+    """``step(x, F, c) -> x`` after ``dt`` in the current ``c`` (map frame, m/s): RK4 of the plant's
+    current model (:func:`~mpcgraph_lib.sea.sea_derivative`, no wind) with ``rk4_substeps`` steps."""
+    import casadi as ca
+
+    from .sea import sea_derivative
+    from .vessels import rk4_step
+
+    cs = ca.SX.sym("c", 2)
+    xn = rk4_step(lambda xx, FF: sea_derivative(vessel, xx, FF, cs, alg=CASADI), xs, Fs, cfg.dt, cfg.rk4_substeps)
+    return ca.Function("step", [xs, Fs, cs], [xn])
 
 
 @dataclass(frozen=True)
@@ -473,10 +521,27 @@ def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIng
 
 
 def _ocp(
-    blocks: _Blocks, nlp: dict[str, Any], step: Any, N: int, nF: int, P: Any, alpha: Any, box: _SoftBox, h_T: Any
+    blocks: _Blocks,
+    nlp: dict[str, Any],
+    step: Any,
+    N: int,
+    nF: int,
+    P: Any,
+    alpha: Any,
+    box: _SoftBox,
+    h_T: Any,
+    current: slice | None = None,
 ) -> NodeOCP:
-    """The :class:`NodeOCP` of finished blocks: bounds as arrays, index and shift maps."""
+    """The :class:`NodeOCP` of finished blocks: bounds as arrays, index and shift maps (and the
+    roll-out in the current ``p[current]`` when the model has one)."""
     nx, lab = 6, blocks.w_lab
+    if current is None:
+        rollout = step.mapaccum("rollout", N)
+    else:
+        import casadi as ca
+
+        x0, Fm, c = ca.SX.sym("x0", nx), ca.SX.sym("F", nF, N), ca.SX.sym("c", 2)
+        rollout = ca.Function("rollout", [x0, Fm, c], [step.mapaccum("roll", N)(x0, Fm, ca.repmat(c, 1, N))])
     slots = [[i for i, (k, j) in enumerate(lab) if k == kk and j >= nx + nF] for kk in range(N)]
     return NodeOCP(
         nlp=nlp,
@@ -492,7 +557,7 @@ def _ocp(
         w_shift=_shift_map(lab),
         g_shift=_shift_map(blocks.g_lab),
         step=step,
-        rollout=step.mapaccum("rollout", N),
+        rollout=rollout,
         P=P,
         alpha=alpha,
         box_states=np.array(box.states, dtype=np.int64),
@@ -501,6 +566,7 @@ def _ocp(
         terminal_row=h_T,
         terminal_slack=slots[N - 1][box.n] if h_T is not None else -1,
         soft=box.soft,
+        current=current,
     )
 
 

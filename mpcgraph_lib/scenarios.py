@@ -91,6 +91,10 @@ class Scenario:
         Ocean current and wind of the plant (:mod:`~mpcgraph_lib.sea`), unknown to the NMPC;
         ``None`` (the paper's setting): calm water.  A calm :class:`~mpcgraph_lib.sea.Sea`
         (no current, no wind) becomes ``None``.
+    estimate : str
+        What the NMPC knows of the sea (:mod:`~mpcgraph_lib.estimate`): ``"none"`` (the
+        paper's setting, the default: unaware) or ``"current"`` (a current observer feeding
+        the NMPC's prediction model).
     description : str
         Free text.
     """
@@ -111,12 +115,17 @@ class Scenario:
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     footprint: str = "centre"
     sea: Sea | None = None
+    estimate: str = "none"
     description: str = ""
 
     def __post_init__(self) -> None:
         from .footprint import check_footprint
 
         check_footprint(self.footprint)
+        if self.estimate != "none":
+            from .estimate import check_estimate
+
+            check_estimate(self.estimate)
         if self.sea is not None and not isinstance(self.sea, Sea):
             raise ConfigError(f"sea must be a Sea or None, got {self.sea!r}", arguments=("sea",))
         if self.sea is not None and self.sea.calm:  # calm water is the plant without a sea, bit for bit

@@ -16,7 +16,8 @@ scenario's ``footprint = "hull"`` (:mod:`~mpcgraph_lib.footprint`), ``collision`
 ``left_workspace`` are tested with the hull polygon at the sample's pose instead of the
 position.
 With a scenario's ``sea`` (:mod:`~mpcgraph_lib.sea`) the plant is integrated in its
-current and wind (seeded by the run's seed on a stream of its own); the NMPC does not know them.
+current and wind (seeded by the run's seed on a stream of its own); the NMPC does not know them,
+unless the scenario's ``estimate`` is ``"current"`` (:mod:`~mpcgraph_lib.estimate`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 
 from .codegen import NumpyFunction
 from .errors import ConfigError, PlanningError
+from .estimate import CurrentAwareMPC, CurrentObserver
 from .footprint import HullCheck
 from .graph import NeighborhoodGraph
 from .maps import Map
@@ -96,6 +98,7 @@ class Mission:
     terminal_reason : str
         Why there are no terminal ingredients (empty when there are).
     mpc : NodeMPC
+        With ``estimate = "current"``, an :class:`~mpcgraph_lib.estimate.CurrentAwareMPC`.
     plant : codegen.NumpyFunction
         ``plant(x, F) -> x`` after ``dt``: :func:`~mpcgraph_lib.vessels.discrete_step` with
         ``plant_substeps`` RK4 steps (the CasADi function of :func:`plant_function`, compiled
@@ -234,6 +237,9 @@ class Run:
         The steps ``k`` at which the recoveries took place (the vessel at ``X[k]``).
     sea : sea.SeaRecord or None
         Current, wind and wind load of every interval; ``None`` in calm water.
+    current_estimate : (K, 2) ndarray or None
+        The NMPC's current estimate at each step (map frame, m/s; NaN where a solve raised);
+        ``None`` without an estimate.
     """
 
     t: np.ndarray
@@ -253,6 +259,7 @@ class Run:
     snr: float | None
     recovery_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     sea: Any = None
+    current_estimate: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -296,7 +303,10 @@ def prepare(scenario: Scenario) -> Mission:
             reason = str(exc)
     else:
         reason = "terminal = 'scaled-q' in the MPC configuration"
-    mpc = NodeMPC(v, scenario.mpc, term)
+    if scenario.estimate == "none":
+        mpc = NodeMPC(v, scenario.mpc, term)
+    else:
+        mpc = CurrentAwareMPC(v, CurrentObserver(v, scenario.mpc.dt, scenario.plant_substeps), scenario.mpc, term)
     plant = NumpyFunction(plant_function(v, scenario.mpc.dt, scenario.plant_substeps))
     sea = None if scenario.sea is None else SeaPlant(v, scenario.sea, scenario.mpc.dt, scenario.plant_substeps)
     return Mission(
@@ -490,6 +500,7 @@ class _RunLog:
         self.F_cmd, self.F_applied = np.empty((n, m)), np.empty((n, m))
         self.solve_ms, self.slack = np.empty(n), np.empty(n)
         self.mpc_ok = np.empty(n, dtype=bool)
+        self.current = np.full((n, 2), np.nan)
         self.prediction = np.empty((n, horizon + 1, 2)) if predictions else None
         self.k = 0  # inputs logged
         self.n_node = 0
@@ -508,6 +519,8 @@ class _RunLog:
         self.solve_ms[k] = res.solve_s * 1e3
         self.mpc_ok[k] = ok
         self.slack[k] = res.slack_max
+        if res.current is not None:
+            self.current[k] = res.current
         if self.prediction is not None:
             self.prediction[k] = res.X[:, :2]
         self.X[k + 1] = x_next
@@ -532,6 +545,7 @@ class _RunLog:
             seed=int(seed),
             snr=None if noise is None else float(noise.snr),
             recovery_steps=np.array(self.recovery_steps, dtype=np.int64),
+            current_estimate=self.current[:n_in].copy() if mission.scenario.estimate != "none" else None,
         )
 
 
