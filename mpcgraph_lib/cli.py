@@ -314,7 +314,7 @@ def _with_solver(sc: Any, solver: str | None) -> Any:
 
 def _controlled_scenario(args: argparse.Namespace, method: str) -> Any:
     """The scenario of ``run`` / ``montecarlo`` with ``--solver``, ``--no-repair``,
-    ``--footprint`` and ``--replan-error`` applied."""
+    ``--footprint``, ``--replan-error``, ``--estimate`` and the sea options applied."""
     sc = _with_solver(_scenario_from_args(args), args.solver)
     if args.footprint is not None:
         sc = replace(sc, footprint=args.footprint)
@@ -326,6 +326,12 @@ def _controlled_scenario(args: argparse.Namespace, method: str) -> Any:
         from .scenarios import with_replan_error
 
         sc = with_replan_error(sc, None if args.replan_error == "off" else args.replan_error)
+    if args.estimate is not None:
+        if method != "mpc-graph" and args.estimate != "none":
+            raise ConfigError(
+                f"--estimate {args.estimate} is a setting of --method mpc-graph, not of --method {method}"
+            )
+        sc = replace(sc, estimate=args.estimate)
     return _with_sea(sc, args)
 
 
@@ -380,7 +386,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         flush=True,
     )
     if sc.sea is not None:
-        print(f"sea of the plant, unknown to the NMPC: {sc.sea.describe()}", flush=True)
+        known = "estimated by the NMPC's current observer" if sc.estimate != "none" else "unknown to the NMPC"
+        print(f"sea of the plant, {known}: {sc.sea.describe()}", flush=True)
     baseline = prepare_baseline(mission) if check_method(method) == "trajectory" else None
     if baseline is not None:
         print(
@@ -547,6 +554,14 @@ def _control_options(p: argparse.ArgumentParser) -> None:
         "--current-var", type=_current_var, default=None, metavar="SIGMA_SPEED,SIGMA_DIR[,TAU]", help=_VAR_HELP
     )
     p.add_argument("--wind", type=_wind, default=None, metavar="SPEED,DIR[,GUST[,GUST_TAU]]", help=_WIND_HELP)
+    # the values of estimate.ESTIMATES (not imported here: building the parser stays light)
+    p.add_argument("--estimate", choices=("none", "current"), default=None, help=_ESTIMATE_HELP)
+
+
+_ESTIMATE_HELP = (
+    "what the NMPC knows of the sea: none (default, the paper's setting: unaware) or current (a current "
+    "observer feeding the NMPC's prediction model; --method mpc-graph only); written into summary.json"
+)
 
 
 _CURRENT_HELP = (

@@ -322,7 +322,9 @@ class CurrentAwareMPC(NodeMPC):
         return np.array(self.ocp.step(x, F, c)).ravel()
 
 
-def estimate_summary(estimate: str, observer: CurrentObserver | None = None) -> dict[str, Any]:
+def estimate_summary(
+    estimate: str, observer: CurrentObserver | None = None, series: np.ndarray | None = None
+) -> dict[str, Any]:
     """The ``estimate`` section of a ``summary.json``.
 
     Parameters
@@ -331,16 +333,22 @@ def estimate_summary(estimate: str, observer: CurrentObserver | None = None) -> 
         The scenario's estimate (:data:`ESTIMATES`).
     observer : CurrentObserver or None, optional
         The mission's observer (its gain and time constant are recorded).
+    series : (K, 2) ndarray or None, optional
+        A run's estimates (:attr:`~mpcgraph_lib.simulate.Run.current_estimate`, map frame, m/s):
+        the last finite one is recorded as ``final_current_m_s``.
 
     Returns
     -------
     dict
         ``{"mode": "none"}`` or the mode with the observer's ``tau_s``, ``gain`` and
-        ``max_speed_m_s``.
+        ``max_speed_m_s`` (and ``final_current_m_s``).
     """
     out: dict[str, Any] = {"mode": estimate}
     if estimate == "current":
         out["what"] = "water current V_c in the map frame (m/s), a parameter of the NMPC's prediction model"
         if observer is not None:
             out |= {"tau_s": observer.tau, "gain": observer.gain, "max_speed_m_s": observer.max_speed}
+        if series is not None:
+            finite = series[np.all(np.isfinite(series), axis=1)]
+            out["final_current_m_s"] = finite[-1].tolist() if len(finite) else None
     return out

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
+from .estimate import estimate_summary
 from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
 from .interrupts import Interrupted, signals_interrupt
 from .rates import rate_text, wilson_interval
@@ -713,7 +714,8 @@ def summarize(
 ) -> dict[str, Any]:
     """The ``summary.json`` document of a study: its method (with the trajectory baseline's
     settings), scenario (map name or file, vessel name or file, start pose and goal), the plant's
-    sea (:func:`~mpcgraph_lib.sea.sea_summary`: ``None`` in calm water), noise,
+    sea (:func:`~mpcgraph_lib.sea.sea_summary`: ``None`` in calm water), the NMPC's estimate
+    (:func:`~mpcgraph_lib.estimate.estimate_summary`), noise,
     success rate with its 95 % Wilson interval, failure reasons, timing and workers.
 
     Parameters
@@ -747,6 +749,7 @@ def summarize(
         "graph_seed": sc.graph_seed,
         "footprint": footprint_summary(sc),
         "sea": sea_summary(sc.sea),
+        "estimate": estimate_summary(sc.estimate),
         "snr": cfg.snr,
         "snr_db": cfg.snr_db,
         "saturation_N": cfg.scenario.saturation,

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .estimate import estimate_summary
 from .files import prepare_out_dir as prepare_out_dir  # the folder write_run expects (notebooks 04, 06)
 from .files import write_json_atomic, write_text_atomic
 from .scenarios import footprint_summary
@@ -130,6 +131,7 @@ def run_summary(run: Run, mission: Mission, controller: Any = None) -> dict[str,
         "goal_tolerance_m": mission.goal_tolerance,
         "footprint": footprint_summary(sc, mission.vessel),
         "sea": sea_summary(sc.sea),
+        "estimate": estimate_summary(sc.estimate, getattr(mission.mpc, "observer", None), run.current_estimate),
         "saturation_N": sc.saturation if run.snr is not None else None,
         "seed": run.seed,
         "snr": run.snr,

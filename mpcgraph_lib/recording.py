@@ -314,6 +314,14 @@ def _log_series(rec: Any, run: Any, mission: Any) -> None:
                 f"plots/{group}/bounds/{nm}_{side}", indexes=idx, columns=rr.Scalars.columns(scalars=np.full(n, val))
             )
     rec.send_columns("plots/solver/solve_ms", indexes=idx_u, columns=rr.Scalars.columns(scalars=run.solve_ms))
+    estimate = getattr(run, "current_estimate", None)
+    if estimate is not None and K:  # the NMPC's current estimate, and the plant's current (map frame, m/s)
+        for j, axis in enumerate("xy"):
+            col = rr.Scalars.columns(scalars=estimate[:, j])
+            rec.send_columns(f"plots/current/estimate_{axis}", indexes=idx_u, columns=col)
+            if run.sea is not None:
+                col = rr.Scalars.columns(scalars=run.sea.current[:K, j])
+                rec.send_columns(f"plots/current/true_{axis}", indexes=idx_u, columns=col)
 
 
 def view_command(path: str | Path, web: bool | None = None, port: int = 9090) -> list[str]:

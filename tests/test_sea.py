@@ -211,7 +211,7 @@ def test_a_calm_sea_is_no_sea_and_bad_values_are_refused():
 def test_a_study_without_a_sea_keeps_its_identity_and_a_current_is_another_study():
     sc = scenarios.get_scenario("fully-actuated")
     ident = montecarlo.StudyConfig(sc, snr=1.0).identity()
-    before = {f.name for f in dataclasses.fields(sc)} - {"description", "map", "vessel", "footprint", "sea"}
+    before = {f.name for f in dataclasses.fields(sc)} - {"description", "map", "vessel", "footprint", "sea", "estimate"}
     assert set(ident["scenario_settings"]) == before
     current = dataclasses.replace(sc, sea=sea.Sea(current_speed=0.05, current_direction=90.0))
     other = montecarlo.StudyConfig(current, snr=1.0).identity()
@@ -220,7 +220,7 @@ def test_a_study_without_a_sea_keeps_its_identity_and_a_current_is_another_study
     faster = dataclasses.replace(sc, sea=sea.Sea(current_speed=0.06, current_direction=90.0))
     assert montecarlo.StudyConfig(faster, snr=1.0).identity() != other
     # the form before issue 23 (repr of the scenario, written before the sea existed) still matches
-    old_repr = repr(sc).replace("footprint='centre', ", "").replace("sea=None, ", "")
+    old_repr = repr(sc).replace("footprint='centre', ", "").replace("sea=None, ", "").replace("estimate='none', ", "")
     first = {"scenario": sc.name, "scenario_repr": old_repr, "snr": 1.0, "snr_db": False, "seed_base": 0}
     assert montecarlo.StudyConfig(sc, snr=1.0).matches_first_form({**first, "method": "mpc-graph"})
 
