@@ -332,7 +332,8 @@ def estimate_summary(
     estimate : str
         The scenario's estimate (:data:`ESTIMATES`).
     observer : CurrentObserver or None, optional
-        The mission's observer (its gain and time constant are recorded).
+        The mission's observer (its gain and time constant are recorded); ``None``: the time
+        constant :func:`~mpcgraph_lib.simulate.prepare` gives it (:data:`OBSERVER_TAU`).
     series : (K, 2) ndarray or None, optional
         A run's estimates (:attr:`~mpcgraph_lib.simulate.Run.current_estimate`, map frame, m/s):
         the last finite one is recorded as ``final_current_m_s``.
@@ -348,6 +349,8 @@ def estimate_summary(
         out["what"] = "water current V_c in the map frame (m/s), a parameter of the NMPC's prediction model"
         if observer is not None:
             out |= {"tau_s": observer.tau, "gain": observer.gain, "max_speed_m_s": observer.max_speed}
+        else:  # a study's summary: the observer that prepare builds
+            out["tau_s"] = OBSERVER_TAU
         if series is not None:
             finite = series[np.all(np.isfinite(series), axis=1)]
             out["final_current_m_s"] = finite[-1].tolist() if len(finite) else None
