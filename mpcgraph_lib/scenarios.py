@@ -95,6 +95,10 @@ class Scenario:
         The trajectory baseline's own tracking NMPC settings (weights, horizon; its sampling
         time must be ``mpc.dt``), e.g. tuned for it (:mod:`~mpcgraph_lib.tuning`); ``None``:
         MPC-Graph's ``mpc``, as the baseline of notebook 10 has it.
+    estimate : str
+        What the NMPC knows of the sea (:mod:`~mpcgraph_lib.estimate`): ``"none"`` (the
+        paper's setting, the default: unaware) or ``"current"`` (a current observer feeding
+        the NMPC's prediction model).
     description : str
         Free text.
     """
@@ -116,12 +120,17 @@ class Scenario:
     footprint: str = "centre"
     sea: Sea | None = None
     tracking: MPCConfig | None = None
+    estimate: str = "none"
     description: str = ""
 
     def __post_init__(self) -> None:
         from .footprint import check_footprint
 
         check_footprint(self.footprint)
+        if self.estimate != "none":
+            from .estimate import check_estimate
+
+            check_estimate(self.estimate)
         if self.sea is not None and not isinstance(self.sea, Sea):
             raise ConfigError(f"sea must be a Sea or None, got {self.sea!r}", arguments=("sea",))
         if self.tracking is not None and not (isinstance(self.tracking, MPCConfig) and self.tracking.dt == self.mpc.dt):

@@ -211,7 +211,12 @@ def test_a_calm_sea_is_no_sea_and_bad_values_are_refused():
 def test_a_study_without_a_sea_keeps_its_identity_and_a_current_is_another_study():
     sc = scenarios.get_scenario("fully-actuated")
     ident = montecarlo.StudyConfig(sc, snr=1.0).identity()
-    added_later = {"footprint": "centre", "sea": None, "tracking": None}  # at these values: left out
+    added_later = {
+        "footprint": "centre",
+        "sea": None,
+        "tracking": None,
+        "estimate": "none",
+    }  # at these values: left out
     before = {f.name for f in dataclasses.fields(sc)} - {"description", "map", "vessel", *added_later}
     assert set(ident["scenario_settings"]) == before
     current = dataclasses.replace(sc, sea=sea.Sea(current_speed=0.05, current_direction=90.0))
