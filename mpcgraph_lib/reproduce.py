@@ -54,7 +54,7 @@ class NotebooksInterrupted(Interrupted):
 #: Notebooks that go beyond the paper with thousands of extra missions in full mode (robustness
 #: curves over the SNR, the trajectory baseline): ``mpcgraph reproduce`` runs them only with
 #: ``--studies``; in the short mode (tests) every notebook runs.
-STUDY_NOTEBOOKS = ("08_robustness_curves", "10_trajectory_baseline")
+STUDY_NOTEBOOKS = ("08_robustness_curves", "10_trajectory_baseline", "12_currents_and_wind")
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,7 @@ __all__ = [
     "candidate_values",
     "apply_values",
     "tune",
+    "tuned_scenario",
 ]
 
 #: First noise seed of the tuning runs: below it lie the reported seeds (0-999) and the
@@ -356,7 +357,8 @@ def tune(scenario: Scenario, method: str, out: str | Path, settings: TuningSetti
             alive = alive[: _kept(settings, i + 1)]
         write_json_atomic(out / "tuning.json", record)
     best = alive[0]
-    tuned = scenario if best == 0 else apply_values(scenario, method, cands[best]["values"])
+    record["best"] = {"id": best, "values": cands[best]["values"]}
+    tuned = tuned_scenario(scenario, method, record)
     record["best"] = {
         "id": best,
         "values": cands[best]["values"],
@@ -372,3 +374,23 @@ def tune(scenario: Scenario, method: str, out: str | Path, settings: TuningSetti
 
 def _none_last(x: float | None) -> float:
     return math.inf if x is None else x
+
+
+def tuned_scenario(scenario: Scenario, method: str, record: dict[str, Any]) -> Scenario:
+    """The scenario with a search's best settings (itself when the untuned settings won).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario the search ran on.
+    method : str
+        ``"mpc-graph"`` or ``"trajectory"``.
+    record : dict
+        What :func:`tune` returned (or ``tuning.json``).
+
+    Returns
+    -------
+    Scenario
+    """
+    best = record["best"]
+    return scenario if best["id"] == 0 else apply_values(scenario, method, best["values"])
