@@ -769,4 +769,6 @@ def summarize(
         "mpc": {"solver": cfg.scenario.mpc.solver, "horizon": cfg.scenario.mpc.horizon, "dt": cfg.scenario.mpc.dt},
         # the baseline's path, timing and recovery settings (box_margin None: the NMPC's rectangle margin)
         "trajectory": asdict(sc.trajectory) if cfg.method == "trajectory" else None,
+        # the baseline's own tracking NMPC settings (tuned ones), when it has them
+        "tracking": asdict(sc.tracking) if cfg.method == "trajectory" and sc.tracking is not None else None,
     }

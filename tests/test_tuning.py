@@ -36,6 +36,12 @@ def test_both_methods_spend_the_same_budget_and_every_run_is_counted(searches):
         best = record["best"]
         assert record["candidates"][best["id"]]["rounds"] == 2 and best["runs"] == 2
         assert len(record["round_wall_s"]) == TINY.rounds
+        drawn = json.loads((folder / "cand_01" / "summary.json").read_text())  # the study names its settings
+        if method == "trajectory":
+            assert drawn["tracking"]["horizon"] == record["candidates"][1]["values"]["horizon"]
+            assert drawn["trajectory"]["box_margin"] == pytest.approx(record["candidates"][1]["values"]["box_margin"])
+        else:
+            assert drawn["tracking"] is None
 
 
 def test_the_tuning_uses_no_reported_seed(searches):
