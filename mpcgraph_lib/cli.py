@@ -439,6 +439,23 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tuning import TuningSettings, tune
+
+    method = _method(args.method)
+    sc = _controlled_scenario(args, method)
+    st = TuningSettings(args.snr, args.candidates, args.runs, args.eta, args.rounds, args.seed, args.workers)
+    rec = tune(sc, method, args.out, st)
+    b = rec["best"]
+    print(
+        f"{sc.name} {method}: best candidate {b['id']} ({b['successes']}/{b['runs']} at SNR {args.snr:g}, seeds from "
+        f"{rec['seed_base']}): {', '.join(f'{k} {v:.4g}' if isinstance(v, float) else f'{k} {v}' for k, v in b['values'].items())}; "
+        f"{rec['budget_runs']} runs in {sum(rec['round_wall_s']):.0f} s"
+    )
+    print(f"wrote {args.out}/tuning.json")
+    return 0
+
+
 #: The port of the gRPC server that ``rerun --serve-web`` starts beside the page (its default).
 _RERUN_GRPC_PORT = 9876
 
@@ -603,6 +620,22 @@ def _map_parser(sub: argparse._SubParsersAction) -> None:
     mi.set_defaults(func=_cmd_map_import)
 
 
+def _tune_parser(sub: Any) -> None:
+    """The ``tune`` subcommand's options."""
+    sp = sub.add_parser("tune", help="tune a method's free settings by successive halving on seeds from 20000")
+    _scenario_options(sp)
+    sp.add_argument("--candidates", type=_pos_int, default=9, help="candidates of round 0, the untuned first (9)")
+    sp.add_argument("--runs", type=_pos_int, default=12, help="runs per candidate in round 0 (12)")
+    sp.add_argument("--eta", type=_pos_int, default=3, help="each round keeps the best 1/ETA on ETA times the runs (3)")
+    sp.add_argument("--rounds", type=_pos_int, default=2, help="rounds (2)")
+    sp.add_argument("--snr", type=_finite_float, default=0.5, help="thrust noise SNR of the tuning runs (0.5)")
+    sp.add_argument("--seed", type=_seed, default=0, help="seed of the candidates' Latin hypercube (0)")
+    sp.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
+    sp.add_argument("--out", required=True, help="folder of the search (one study per candidate, tuning.json)")
+    _control_options(sp)
+    sp.set_defaults(func=_cmd_tune)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mpcgraph`` command."""
     p = _Parser(prog="mpcgraph", description="MPC-Graph: NMPC over a sparse neighborhood graph for USVs")
@@ -672,6 +705,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _control_options(sp)
     sp.set_defaults(func=_cmd_montecarlo)
+
+    _tune_parser(sub)
 
     sp = sub.add_parser("view", help="open a .rrd recording, or a study's, in the Rerun viewer")
     sp.add_argument("file", help="the .rrd file, or a study folder (its study.rrd)")

@@ -137,3 +137,36 @@ def test_a_candidate_the_planner_refuses_scores_nothing_and_the_budget_still_add
         "refused" in c for c in record["candidates"]
     )
     assert spent == record["budget_runs"]
+
+
+def test_the_tune_command_writes_the_record_and_names_the_best(tmp_path, capsys):
+    from mpcgraph_lib.cli import main
+
+    out = tmp_path / "search"
+    args = ["tune", "--scenario", "fully-actuated", "--method", "trajectory", "--candidates", "1", "--runs", "1"]
+    assert main([*args, "--rounds", "1", "--workers", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    record = json.loads((out / "tuning.json").read_text())
+    assert f"best candidate {record['best']['id']}" in printed and "seeds from 20000" in printed
+    assert record["method"] == "trajectory" and record["budget_runs"] == 1
+
+
+@pytest.mark.parametrize(
+    "bad, says",
+    [
+        (["--candidates", "0"], "argument --candidates: expected a positive integer, got '0'"),
+        (["--method", "pid"], "--method 'pid' is unknown"),
+        (["--snr", "-1"], "--snr must be a positive number, got -1.0"),
+    ],
+)
+def test_the_tune_command_refuses_bad_values_in_one_line(tmp_path, capsys, bad, says):
+    from mpcgraph_lib.cli import main
+
+    out = tmp_path / "search"
+    try:  # argparse's own errors exit, the library's are returned: both are exit code 2
+        code = main(["tune", "--scenario", "fully-actuated", *bad, "--out", str(out)])
+    except SystemExit as exit_:
+        code = exit_.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and says in err[0], err
+    assert not out.exists()
