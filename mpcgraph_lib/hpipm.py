@@ -95,6 +95,19 @@ class HpipmSettings:
         With ``warm_start``: the dynamics multipliers of the warm start recomputed for the new QP
         by the adjoint recursion from its bound multipliers (the states' stationarity rows zero
         at the primal start); ``False``: the last QP's.
+    cond_horizon : int
+        Number of stages (dimensionless, ``1 .. N``) of the QP after HPIPM's partial condensing
+        (``d_part_cond_qp_*``: blocks of ``N / cond_horizon`` consecutive stages, each block's
+        states but its first eliminated, the eliminated states' soft bounds made soft general
+        rows with the same slacks), solved by the same interior-point method and expanded back to
+        the full QP's solution; the dual warm start is then the condensed QP's.  0: no condensing.
+        Not combined with ``shift_duals``, ``warm_slacks``, ``warm_costates``, ``warm_mu`` or
+        ``warm_cap`` (they work on the full QP's stages; ``ValueError``).
+
+    Raises
+    ------
+    ValueError
+        For a negative ``cond_horizon`` or one combined with the full-QP warm-start options.
     """
 
     mode: str = "speed"
@@ -120,6 +133,21 @@ class HpipmSettings:
     warm_cap: float = 0.0
     warm_slacks: bool = False
     warm_costates: bool = False
+    cond_horizon: int = 0
+
+    def __post_init__(self) -> None:
+        if self.cond_horizon < 0:
+            raise ValueError(f"cond_horizon must be >= 0 (0: no condensing), got {self.cond_horizon}")
+        if self.cond_horizon:
+            full = {"shift_duals": self.shift_duals, "warm_slacks": self.warm_slacks,
+                    "warm_costates": self.warm_costates, "warm_mu": self.warm_mu > 0,
+                    "warm_cap": self.warm_cap > 0}  # fmt: skip
+            bad = [k for k, v in full.items() if v]
+            if bad:
+                raise ValueError(
+                    f"cond_horizon {self.cond_horizon} cannot be combined with {', '.join(bad)}: "
+                    "they act on the full QP's stages, the warm start of a condensed QP is its own"
+                )
 
     def vector(self) -> np.ndarray:
         """The settings in ``mpc_create``'s order."""
@@ -128,7 +156,7 @@ class HpipmSettings:
              self.robust_iter_max, (3 if self.hot_start else 2) if self.warm_start else 0, self.mu0,
              int(self.shift_duals), self.split_step, self.lam0_min, self.t0_min, self.abs_form, self.pred_corr,
              self.cond_pred_corr, self.reg_prim, self.t0_init, self.warm_mu,
-             self.warm_cap, int(self.warm_slacks), int(self.warm_costates)],
+             self.warm_cap, int(self.warm_slacks), int(self.warm_costates), self.cond_horizon],
             dtype=float,
         )  # fmt: skip
 
@@ -267,10 +295,14 @@ class HpipmStep:
     ------
     ConfigError
         When the library is not cached and there is no C compiler (the message names ``solver``).
+    ValueError
+        When ``settings.cond_horizon`` exceeds the horizon ``N``.
     """
 
     def __init__(self, ocp: NodeOCP, name: str, settings: HpipmSettings | None = None) -> None:
         self.settings = settings or HpipmSettings()
+        if self.settings.cond_horizon > len(ocp.F_idx):
+            raise ValueError(f"cond_horizon {self.settings.cond_horizon} exceeds the horizon N = {len(ocp.F_idx)}")
         fun = _qp_function(ocp, f"{name}_qp")
         lib_dir = casadi_library_dir()
         libs = (f"-L{lib_dir}", f"-Wl,-rpath,{lib_dir}", "-lhpipm", "-lblasfeo")

@@ -6,7 +6,14 @@
    HPIPM's dimensions, QP, solution, arguments and workspaces are made once by mpc_create and
    reused by every call; a call writes only the numbers.  Stage 0 has no state (the measured
    state is eliminated), stages 1..NS have soft two-sided bounds on the states BOX_IDX, stage NS
-   one soft general row when NT = 1 (the terminal region, linearised). */
+   one soft general row when NT = 1 (the terminal region, linearised).
+
+   With a condensing horizon N2 > 0 (settings[22]) the QP is partially condensed by HPIPM
+   (d_part_cond_qp_*: N2 blocks of consecutive stages, each block's states but the first
+   eliminated; the eliminated states' soft bounds become soft general rows with the same slacks)
+   before the interior-point method, whose solution is expanded back to the full QP's, so that
+   everything after the solve reads the full solution as without condensing.  The IPM's warm
+   start and the caller's QP state are then the condensed QP's. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,6 +23,7 @@
 #include "hpipm_d_ocp_qp_ipm.h"
 #include "hpipm_d_ocp_qp_sol.h"
 #include "hpipm_d_ocp_qp_res.h"
+#include "hpipm_d_part_cond.h"
 #include "blasfeo_d_aux.h"
 
 #define NXS 6
@@ -34,7 +42,18 @@ typedef struct {
   struct d_ocp_qp_sol sol;
   struct d_ocp_qp_ipm_arg arg[2]; /* 0: the configured mode, 1: ROBUST (retry) */
   struct d_ocp_qp_ipm_ws ws[2];
-  void *mem[7];
+  int cond;                      /* > 0: the QP is partially condensed to cond stages before the IPM */
+  struct d_ocp_qp_dim dim2;      /* the condensed QP, its solution, the condensing's arg and workspace */
+  struct d_ocp_qp qp2;
+  struct d_ocp_qp_sol sol2;
+  struct d_part_cond_qp_arg pc_arg;
+  struct d_part_cond_qp_ws pc_ws;
+  int block[NS + 1];             /* stages per condensed block (the last block 0) */
+  struct d_ocp_qp_dim *sdim;     /* what the IPM solves: the full QP, or the condensed one */
+  struct d_ocp_qp *sqp;
+  struct d_ocp_qp_sol *ssol;
+  int nst;                       /* stages of the solved QP (NS, or cond) */
+  void *mem[12];
   double *out[N_OUT];
   const double *fun_arg[QP_SZ_ARG];
   double *fun_res[QP_SZ_RES];
@@ -54,37 +73,40 @@ typedef struct {
   double warm_cap;  /* > 0: HPIPM's clipping at 0.1, but no pair's product above warm_cap for it */
   int warm_t;       /* recompute the warm start's constraint slacks t from the new QP at the iterate */
   int warm_pi;      /* recompute the warm start's dynamics multipliers by the adjoint recursion */
-  int n_ux[NS + 1], n_pi[NS + 1], n_c[NS + 1], n_state; /* sizes of the solution's vectors per stage */
+  int n_ux[NS + 1], n_pi[NS + 1], n_c[NS + 1], n_state; /* sizes of the solved QP's solution vectors per stage */
 } ctx_t;
 
-/* the solution's numbers (primal, dynamics multipliers, inequality multipliers and slacks of every
-   stage): what the dual warm start of the next QP starts from, kept by the caller between samples */
+/* the solved QP's solution (primal, dynamics multipliers, inequality multipliers and slacks of every
+   stage; the condensed QP's with condensing): what the dual warm start of the next QP starts
+   from, kept by the caller between samples */
 int mpc_state_size(void *ctx) { return ((ctx_t *)ctx)->n_state; }
 
 static void save_state(ctx_t *c, double *buf) {
   int off = 0;
-  for (int k = 0; k <= NS; ++k) {
-    blasfeo_unpack_dvec(c->n_ux[k], c->sol.ux + k, 0, buf + off, 1); off += c->n_ux[k];
-    if (k < NS) { blasfeo_unpack_dvec(c->n_pi[k], c->sol.pi + k, 0, buf + off, 1); off += c->n_pi[k]; }
-    blasfeo_unpack_dvec(c->n_c[k], c->sol.lam + k, 0, buf + off, 1); off += c->n_c[k];
-    blasfeo_unpack_dvec(c->n_c[k], c->sol.t + k, 0, buf + off, 1); off += c->n_c[k];
+  struct d_ocp_qp_sol *s = c->ssol;
+  for (int k = 0; k <= c->nst; ++k) {
+    blasfeo_unpack_dvec(c->n_ux[k], s->ux + k, 0, buf + off, 1); off += c->n_ux[k];
+    if (k < c->nst) { blasfeo_unpack_dvec(c->n_pi[k], s->pi + k, 0, buf + off, 1); off += c->n_pi[k]; }
+    blasfeo_unpack_dvec(c->n_c[k], s->lam + k, 0, buf + off, 1); off += c->n_c[k];
+    blasfeo_unpack_dvec(c->n_c[k], s->t + k, 0, buf + off, 1); off += c->n_c[k];
   }
 }
 
 static void load_state(ctx_t *c, const double *buf) {
   int off = 0;
-  for (int k = 0; k <= NS; ++k) {
-    blasfeo_pack_dvec(c->n_ux[k], (double *)buf + off, 1, c->sol.ux + k, 0); off += c->n_ux[k];
-    if (k < NS) { blasfeo_pack_dvec(c->n_pi[k], (double *)buf + off, 1, c->sol.pi + k, 0); off += c->n_pi[k]; }
-    blasfeo_pack_dvec(c->n_c[k], (double *)buf + off, 1, c->sol.lam + k, 0); off += c->n_c[k];
-    blasfeo_pack_dvec(c->n_c[k], (double *)buf + off, 1, c->sol.t + k, 0); off += c->n_c[k];
+  struct d_ocp_qp_sol *s = c->ssol;
+  for (int k = 0; k <= c->nst; ++k) {
+    blasfeo_pack_dvec(c->n_ux[k], (double *)buf + off, 1, s->ux + k, 0); off += c->n_ux[k];
+    if (k < c->nst) { blasfeo_pack_dvec(c->n_pi[k], (double *)buf + off, 1, s->pi + k, 0); off += c->n_pi[k]; }
+    blasfeo_pack_dvec(c->n_c[k], (double *)buf + off, 1, s->lam + k, 0); off += c->n_c[k];
+    blasfeo_pack_dvec(c->n_c[k], (double *)buf + off, 1, s->t + k, 0); off += c->n_c[k];
   }
 }
 
 void mpc_free(void *p) {
   ctx_t *c = (ctx_t *)p;
   if (!c) return;
-  for (int i = 0; i < 7; ++i) free(c->mem[i]);
+  for (int i = 0; i < 12; ++i) free(c->mem[i]);
   for (int i = 0; i < N_OUT; ++i) free(c->out[i]);
   free(c->shift_src);
   free(c->shifted);
@@ -123,7 +145,8 @@ static void set_arg(struct d_ocp_qp_ipm_arg *arg, int mode, int iter_max, const 
 
 /* settings: [mode, iter_max, tol_stat, tol_eq, tol_ineq, tol_comp, robust iter_max, warm start
    (0: cold, 2: from the last QP's multipliers and slacks, 3: HPIPM's hot start), mu0 (0: HPIPM's
-   default), shift (1: the caller's state shifted by one stage), then set_arg's extra entries] */
+   default), shift (1: the caller's state shifted by one stage), then set_arg's extra entries,
+   warm_mu, warm_cap, warm_t, warm_pi, the condensing horizon (0: none; else 1 .. NS)] */
 void *mpc_create(const double *settings) {
   ctx_t *c = (ctx_t *)zalloc(sizeof(ctx_t));
   if (!c) return NULL;
@@ -136,13 +159,6 @@ void *mpc_create(const double *settings) {
     ng[k] = k == NS ? NT : 0;
     ns[k] = k == 0 ? 0 : NB + (k == NS ? NT : 0);
   }
-  c->n_state = 0;
-  for (int k = 0; k <= NS; ++k) {
-    c->n_ux[k] = nu[k] + nx[k] + 2 * ns[k];
-    c->n_pi[k] = k < NS ? nx[k + 1] : 0;
-    c->n_c[k] = 2 * (nbu[k] + nbx[k] + ng[k] + ns[k]);
-    c->n_state += c->n_ux[k] + c->n_pi[k] + 2 * c->n_c[k];
-  }
   c->mem[0] = zalloc(d_ocp_qp_dim_memsize(NS));
   d_ocp_qp_dim_create(NS, &c->dim, c->mem[0]);
   d_ocp_qp_dim_set_all(nx, nu, nbx, nbu, ng, ns, &c->dim);
@@ -150,9 +166,42 @@ void *mpc_create(const double *settings) {
   d_ocp_qp_create(&c->dim, &c->qp, c->mem[1]);
   c->mem[2] = zalloc(d_ocp_qp_sol_memsize(&c->dim));
   d_ocp_qp_sol_create(&c->dim, &c->sol, c->mem[2]);
+  c->cond = (int)settings[22];
+  if (c->cond < 0 || c->cond > NS) { mpc_free(c); return NULL; }
+  c->sdim = &c->dim;
+  c->sqp = &c->qp;
+  c->ssol = &c->sol;
+  if (c->cond) { /* the partially condensed QP: its dimensions from the blocks, made once */
+    int N2 = c->cond;
+    d_part_cond_qp_compute_block_size(NS, N2, c->block);
+    c->mem[7] = zalloc(d_ocp_qp_dim_memsize(N2));
+    d_ocp_qp_dim_create(N2, &c->dim2, c->mem[7]);
+    d_part_cond_qp_compute_dim(&c->dim, c->block, &c->dim2);
+    c->mem[8] = zalloc(d_ocp_qp_memsize(&c->dim2));
+    d_ocp_qp_create(&c->dim2, &c->qp2, c->mem[8]);
+    c->mem[9] = zalloc(d_ocp_qp_sol_memsize(&c->dim2));
+    d_ocp_qp_sol_create(&c->dim2, &c->sol2, c->mem[9]);
+    c->mem[10] = zalloc(d_part_cond_qp_arg_memsize(N2));
+    d_part_cond_qp_arg_create(N2, &c->pc_arg, c->mem[10]);
+    d_part_cond_qp_arg_set_default(&c->pc_arg);
+    c->mem[11] = zalloc(d_part_cond_qp_ws_memsize(&c->dim, c->block, &c->dim2, &c->pc_arg));
+    d_part_cond_qp_ws_create(&c->dim, c->block, &c->dim2, &c->pc_arg, &c->pc_ws, c->mem[11]);
+    c->sdim = &c->dim2;
+    c->sqp = &c->qp2;
+    c->ssol = &c->sol2;
+  }
+  c->nst = c->sdim->N;
+  c->n_state = 0;
+  for (int k = 0; k <= c->nst; ++k) {
+    struct d_ocp_qp_dim *d = c->sdim;
+    c->n_ux[k] = d->nu[k] + d->nx[k] + 2 * d->ns[k];
+    c->n_pi[k] = k < c->nst ? d->nx[k + 1] : 0;
+    c->n_c[k] = 2 * (d->nbu[k] + d->nbx[k] + d->ng[k] + d->ns[k]);
+    c->n_state += c->n_ux[k] + c->n_pi[k] + 2 * c->n_c[k];
+  }
   for (int a = 0; a < 2; ++a) {
-    c->mem[3 + a] = zalloc(d_ocp_qp_ipm_arg_memsize(&c->dim));
-    d_ocp_qp_ipm_arg_create(&c->dim, &c->arg[a], c->mem[3 + a]);
+    c->mem[3 + a] = zalloc(d_ocp_qp_ipm_arg_memsize(c->sdim));
+    d_ocp_qp_ipm_arg_create(c->sdim, &c->arg[a], c->mem[3 + a]);
   }
   c->warm = (int)settings[7];
   set_arg(&c->arg[0], (int)settings[0], (int)settings[1], settings + 2, c->warm, settings[8], settings + 10);
@@ -162,17 +211,18 @@ void *mpc_create(const double *settings) {
   c->warm_cap = settings[19];
   c->warm_t = (int)settings[20];
   c->warm_pi = (int)settings[21];
+  if (c->cond) c->shift = c->warm_t = c->warm_pi = 0, c->warm_mu = c->warm_cap = 0.0; /* full-QP stage maps */
   /* the shift map: stage k of the shifted state is stage k+1 of the given one (stages 1 .. NS-2,
      which have the same sizes); stage 0 takes the thrusts' entries of stage 1 (its only
      constraints are the thrust bounds); stages NS-1 and NS keep their own */
   c->shift_src = (int *)zalloc(sizeof(int) * c->n_state);
   c->shifted = (double *)zalloc(sizeof(double) * c->n_state);
   if (!c->shift_src || !c->shifted) { mpc_free(c); return NULL; }
-  {
+  for (int i = 0; i < c->n_state; ++i) c->shift_src[i] = i;
+  if (!c->cond) {
     int off[NS + 2];
     off[0] = 0;
     for (int k = 0; k <= NS; ++k) off[k + 1] = off[k] + c->n_ux[k] + c->n_pi[k] + 2 * c->n_c[k];
-    for (int i = 0; i < c->n_state; ++i) c->shift_src[i] = i;
     for (int k = 1; k + 1 <= NS - 1; ++k)
       for (int i = 0; i < off[k + 1] - off[k]; ++i) c->shift_src[off[k] + i] = off[k + 1] + i;
     if (NS >= 2) {
@@ -192,12 +242,12 @@ void *mpc_create(const double *settings) {
     }
   }
   for (int a = 0; a < 2; ++a) {
-    c->mem[5 + a] = zalloc(d_ocp_qp_ipm_ws_memsize(&c->dim, &c->arg[a]));
-    d_ocp_qp_ipm_ws_create(&c->dim, &c->arg[a], &c->ws[a], c->mem[5 + a]);
+    c->mem[5 + a] = zalloc(d_ocp_qp_ipm_ws_memsize(c->sdim, &c->arg[a]));
+    d_ocp_qp_ipm_ws_create(c->sdim, &c->arg[a], &c->ws[a], c->mem[5 + a]);
   }
   for (int i = 0; i < N_OUT; ++i) c->out[i] = (double *)zalloc(sizeof(double) * OUT_SIZE[i]);
   for (int i = 0; i < N_OUT; ++i) c->fun_res[i] = c->out[i];
-  for (int i = 0; i < 7; ++i)
+  for (int i = 0; i < (c->cond ? 12 : 7); ++i)
     if (!c->mem[i]) { mpc_free(c); return NULL; }
 
   /* the structure, set once: which entries are bounded, which constraints are soft, the
@@ -429,11 +479,14 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
     for (int i = 0; i < c->n_state; ++i) c->shifted[i] = state_in[c->shift_src[i]];
     load_state(c, c->shifted);
   } else if (state_in) load_state(c, state_in);
-  else d_ocp_qp_sol_set_zero(&c->sol);
+  else d_ocp_qp_sol_set_zero(c->ssol);
   while (it < max_it) {
     set_qp(c, p);
     int st = 0, n = 0;
-    if (c->warm && c->solved) { /* the primal step starts at 0 (the iterate), the duals where the last QP ended */
+    if (c->cond) d_part_cond_qp_cond(&c->qp, &c->qp2, &c->pc_arg, &c->pc_ws);
+    if (c->warm && c->solved && c->cond) { /* the same on the condensed QP's stages */
+      for (int k = 0; k <= c->nst; ++k) blasfeo_dvecse(c->sdim->nu[k] + c->sdim->nx[k], 0.0, c->ssol->ux + k, 0);
+    } else if (c->warm && c->solved) { /* the primal step starts at 0 (the iterate), the duals where the last QP ended */
       double z[NXS + NF] = {0};
       for (int k = 0; k <= NS; ++k) {
         if (k < NS) d_ocp_qp_sol_set_u(k, z, &c->sol);
@@ -446,14 +499,14 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
     if (ws0 && c->warm_mu > 0) { recentre(c, c->warm_mu); ws0 = 3; }
     else if (ws0 && c->warm_cap > 0) { clip_cap(c, c->warm_cap); ws0 = 3; }
     d_ocp_qp_ipm_arg_set_warm_start(&ws0, &c->arg[0]);
-    d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg[0], &c->ws[0]);
+    d_ocp_qp_ipm_solve(c->sqp, c->ssol, &c->arg[0], &c->ws[0]);
     d_ocp_qp_ipm_get_status(&c->ws[0], &st);
     d_ocp_qp_ipm_get_iter(&c->ws[0], &n);
     ipm += n;
     ipm_max = n > ipm_max ? n : ipm_max;
     if (st != 0) { /* not solved to tolerance: once more in HPIPM's robust mode */
       ++robust;
-      d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg[1], &c->ws[1]);
+      d_ocp_qp_ipm_solve(c->sqp, c->ssol, &c->arg[1], &c->ws[1]);
       d_ocp_qp_ipm_get_status(&c->ws[1], &st);
       d_ocp_qp_ipm_get_iter(&c->ws[1], &n);
       ipm += n;
@@ -461,6 +514,7 @@ int mpc_step(void *ctx, const double *w_in, const double *p, double *w_out, doub
     }
     c->solved = st == 0;
     if (st != 0) { status = st; break; }
+    if (c->cond) d_part_cond_qp_expand_sol(&c->qp, &c->sol2, &c->sol, &c->pc_arg, &c->pc_ws);
     double full = direction(c, p), alpha = 1.0;
     if (!isfinite(full)) { status = 3; break; }
     if (it > 0) {
@@ -505,12 +559,12 @@ int mpc_last_stat(void *ctx, double *out, int n, int *iters) {
 }
 
 /* a diagnostic: the stationarity residual of the last configured-mode solve's last residual
-   computation (per stage [u, x, sl, su]; with iter_max = 0 that of the start), n_ux[k] entries per
-   stage; returns the entries written */
+   computation (per stage of the solved QP, the condensed one with condensing, [u, x, sl, su];
+   with iter_max = 0 that of the start), n_ux[k] entries per stage; returns the entries written */
 int mpc_res_g(void *ctx, double *out) {
   ctx_t *c = (ctx_t *)ctx;
   int off = 0;
-  for (int k = 0; k <= NS; ++k) {
+  for (int k = 0; k <= c->nst; ++k) {
     blasfeo_unpack_dvec(c->n_ux[k], c->ws[0].res->res_g + k, 0, out + off, 1);
     off += c->n_ux[k];
   }
