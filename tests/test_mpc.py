@@ -191,3 +191,103 @@ def test_hpipm_warm_start_variants_solve_the_same_qp(name):
             assert res.success and not res.rescued, res.status
             assert np.max(np.abs(res.U - ref.U)) <= 1e-3 * span, np.max(np.abs(res.U - ref.U))
         warm = ref.warm
+
+
+def _qp_bound(cfg, vessel, settings) -> float:
+    """How far apart (N) two thrust plans of the same QP may be when both meet HPIPM's tolerances.
+
+    Each solve stops with every entry of the stationarity residual at most ``tol_stat`` (units
+    of the cost gradient), so its Euclidean norm is at most ``sqrt(n) tol_stat`` over the ``n``
+    thrust entries of the plan; the QP's curvature along any thrust plan, the states eliminated
+    through the dynamics, is at least the stage weight's ``2 dt R_min`` (the state weights and
+    the barrier of active bounds only add curvature).  So each solve is within
+    ``sqrt(n) tol_stat / (2 dt R_min)`` of the exact minimiser and two solves within twice that:
+    8.9e-3 N (fully actuated) and 3.6e-3 N (differential), 2.2e-4 and 1.2e-4 of the thrust
+    ranges.  Measured: at most 3e-5 N.
+    """
+    n = cfg.horizon * vessel.n_thrusters
+    return 2.0 * np.sqrt(n) * settings.tol_stat / (2.0 * cfg.dt * float(np.min(cfg.weights(vessel)[1])))
+
+
+@pytest.mark.parametrize(
+    "name,n2", [("fully-actuated", 5), ("fully-actuated", 10), ("differential", 10), ("differential", 5)]
+)
+def test_partial_condensing_solves_the_same_qp(name, n2):
+    """HPIPM's partial condensing (``HpipmSettings.cond_horizon``) changes how the QP is solved,
+    not which QP: from the same state and primal warm start (the duals cold, since the condensed
+    QP's dual state is not the full QP's), the condensed and the uncondensed path give the same
+    plan to the QPs' tolerance (:func:`_qp_bound`), along the first seconds of the nominal mission
+    and at a state whose plan must use the soft constraints (slacks included).  No sample needs
+    the IPOPT rescue; a QP may need the ROBUST retry where the uncondensed one does not (in SPEED
+    mode the condensed QP loses stationarity accuracy once the barrier parameter is near 1e-13,
+    measured on the differential's first sample; ``abs_form = 1`` avoids it there).  The retry
+    solves the same QP, so the plan is still the same."""
+    from mpcgraph_lib.hpipm import HpipmSettings
+
+    mission = simulate.prepare(scenarios.get_scenario(name))
+    pol, cfg, v, term = mission.policy, mission.scenario.mpc, mission.vessel, mission.terminal
+    settings = HpipmSettings(cond_horizon=n2)
+    full, cond = NodeMPC(v, cfg, term), NodeMPC(v, cfg, term, qp_settings=settings)
+    bound = _qp_bound(cfg, v, settings)
+    run = simulate.run_mission(mission, t_max=3.0, record_predictions=False)
+    warm = None
+    for x, node in zip(run.X[:-1], run.node):
+        args = (x, pol.rects[node], pol.ref[node], float(pol.heading[node]))
+        w0 = None if warm is None else dataclasses.replace(warm, qp=None)
+        a, b = full.solve(*args, warm=w0), cond.solve(*args, warm=w0)
+        assert a.success and b.success and not b.rescued, b.status
+        assert np.max(np.abs(a.U - b.U)) <= bound, (np.max(np.abs(a.U - b.U)), bound)
+        warm = a.warm
+    x, args = _pushed_out(mission, pol.route[0])
+    a, b = full.solve(x, *args), cond.solve(x, *args)
+    assert a.success and b.success and not b.rescued, b.status
+    assert a.slack_max > 1e-3 and b.slack_max > 1e-3, (a.slack_max, b.slack_max)  # active
+    assert np.max(np.abs(a.U - b.U)) <= bound, (np.max(np.abs(a.U - b.U)), bound)
+    s_a, s_b = a.warm.w[full.ocp.s_idx], b.warm.w[cond.ocp.s_idx]
+    assert np.max(np.abs(s_a - s_b)) <= 1e-6, np.max(np.abs(s_a - s_b))
+
+
+@pytest.mark.parametrize("name,n2", [("fully-actuated", 5), ("differential", 10)])
+def test_condensed_sqp_hpipm_reaches_the_optimum_of_the_uncondensed_path(name, n2):
+    """Iterated to convergence with partial condensing, ``sqp-hpipm`` ends where it ends without:
+    from a state that must leave its tightened rectangle (soft constraints active), the same cost
+    to 1e-6 relative and the same slacks; on the fully actuated vessel that is IPOPT's optimum (as
+    ``test_sqp_hpipm_reaches_the_ipopt_optimum_with_active_soft_constraints`` asserts for the
+    uncondensed path), also asserted here.  (On the differential vessel neither path is claimed
+    to reach IPOPT's optimum: its Gauss–Newton SQP does not converge in 40 iterations from this
+    state, and IPOPT's plan is another local optimum, 10 % costlier.)"""
+    from mpcgraph_lib.hpipm import HpipmSettings
+
+    mission = simulate.prepare(scenarios.get_scenario(name))
+    cfg, v, term = _converging(mission.scenario.mpc, "sqp-hpipm"), mission.vessel, mission.terminal
+    full = NodeMPC(v, cfg, term)
+    cond = NodeMPC(v, cfg, term, qp_settings=HpipmSettings(cond_horizon=n2))
+    ipopt = NodeMPC(v, dataclasses.replace(cfg, solver="ipopt"), term)
+    x, (rect, ref, heading) = _pushed_out(mission, mission.policy.route[0])
+    a = b = c = None
+    for _ in range(3):  # a few samples from the same state, each solver on its own warm start
+        a = full.solve(x, rect, ref, heading, warm=a.warm if a else None)
+        b = cond.solve(x, rect, ref, heading, warm=b.warm if b else None)
+        c = ipopt.solve(x, rect, ref, heading, warm=c.warm if c else None)
+    assert a.success and b.success and not b.rescued, (a.status, b.status)
+    assert b.slack_max > 1e-3, b.slack_max
+    J_full, J_cond, J_ipopt = _cost(full, a.warm), _cost(cond, b.warm), _cost(ipopt, c.warm)
+    assert abs(J_cond - J_full) <= 1e-6 * abs(J_full), (J_cond, J_full)
+    assert np.max(np.abs(a.warm.w[full.ocp.s_idx] - b.warm.w[cond.ocp.s_idx])) <= 1e-5
+    if name == "fully-actuated":
+        assert abs(J_cond - J_ipopt) <= 1e-6 * abs(J_ipopt), (J_cond, J_ipopt)
+
+
+def test_cond_horizon_is_checked():
+    """A negative condensing horizon, one longer than the horizon, or one combined with the
+    warm-start options that act on the full QP's stages is refused with a ValueError."""
+    from mpcgraph_lib.hpipm import HpipmSettings, HpipmStep
+
+    with pytest.raises(ValueError, match="cond_horizon"):
+        HpipmSettings(cond_horizon=-1)
+    for opt in ({"shift_duals": True}, {"warm_slacks": True}, {"warm_costates": True}, {"warm_cap": 1.0}):
+        with pytest.raises(ValueError, match=next(iter(opt))):
+            HpipmSettings(cond_horizon=5, **opt)
+    mission = simulate.prepare(scenarios.get_scenario("fully-actuated"))
+    with pytest.raises(ValueError, match="exceeds the horizon"):
+        HpipmStep(mission.mpc.ocp, "too_long", HpipmSettings(cond_horizon=21))
