@@ -8,7 +8,8 @@ per-sample minimum over the repeats), ROBUST retries, and the plan's suboptimali
 converged from the same guess (every ``--stride``-th state, first repeat); with ``--nominal`` the
 nominal mission run with the candidate (goal, time, violated steps).  Run with
 ``python -m benchmarks.hpipm_iterations [--states 400] [--only differential]``; it prints a table
-and writes ``benchmarks/hpipm_iterations.json``.
+and writes ``benchmarks/hpipm_iterations.json`` (``--out``: another file).  Candidates with a
+``cond_horizon`` run only on the vessels whose horizon they divide into blocks of 2 stages or more.
 """
 
 from __future__ import annotations
@@ -42,6 +43,16 @@ CANDIDATES: dict[str, dict] = {
     "tol_comp 1e-6": {"tol_comp": 1e-6},
     "soft_l1 1e2 (another problem)": {"mpc": {"soft_l1": 100.0}},
 }
+for _n2 in (20, 10, 8, 5):  # HPIPM's partial condensing to _n2 stages, SPEED and SPEED_ABS
+    CANDIDATES[f"cond {_n2}"] = {"cond_horizon": _n2}
+    CANDIDATES[f"cond {_n2} speed_abs"] = {"cond_horizon": _n2, "mode": "speed_abs"}
+
+
+def fits(changes: dict, horizon: int) -> bool:
+    """Whether a candidate applies to a horizon of ``horizon`` stages: a condensing horizon must
+    divide it into equal blocks of at least 2 stages (the others are skipped on that vessel)."""
+    n2 = changes.get("cond_horizon", 0)
+    return n2 == 0 or (n2 < horizon and horizon % n2 == 0)
 
 
 def states_of(name: str, seed: int = 0, snr: float = 1.0) -> tuple[simulate.Mission, simulate.Run]:
@@ -108,7 +119,8 @@ def nominal(c: Candidate) -> dict:
 def measure(name: str, candidates: dict[str, dict], states: int, repeats: int, stride: int, nom: bool) -> list[dict]:
     mission, run = states_of(name)
     states = min(states, len(run.node))
-    cands = [Candidate(mission, label, ch) for label, ch in candidates.items()]
+    horizon = mission.scenario.mpc.horizon
+    cands = [Candidate(mission, label, ch) for label, ch in candidates.items() if fits(ch, horizon)]
     ipopt = NodeMPC(mission.vessel, dataclasses.replace(mission.scenario.mpc, solver="ipopt"), mission.terminal)
     for rep in range(repeats):
         for c in cands:  # interleaved: every candidate once per round
@@ -172,6 +184,7 @@ def main() -> None:
     ap.add_argument("--only", default=None, help="one vessel: fully-actuated or differential")
     ap.add_argument("--candidates", default=None, help="comma-separated candidate labels (default all)")
     ap.add_argument("--nominal", action="store_true", help="also run the nominal mission with each candidate")
+    ap.add_argument("--out", default=None, help="JSON file written (default benchmarks/hpipm_iterations.json)")
     args = ap.parse_args()
     cands = CANDIDATES
     if args.candidates:
@@ -186,7 +199,7 @@ def main() -> None:
         f"load average (1 min) before {results['load_before'][0]:.2f}, after {results['load_after'][0]:.2f}; "
         f"{time.perf_counter() - t0:.0f} s"
     )
-    write_json_atomic(Path(__file__).parent / "hpipm_iterations.json", results)
+    write_json_atomic(Path(args.out) if args.out else Path(__file__).parent / "hpipm_iterations.json", results)
 
 
 if __name__ == "__main__":
