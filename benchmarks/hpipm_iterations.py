@@ -43,14 +43,28 @@ CANDIDATES: dict[str, dict] = {
     "tol_comp 1e-6": {"tol_comp": 1e-6},
     "soft_l1 1e2 (another problem)": {"mpc": {"soft_l1": 100.0}},
 }
-for _n2 in (20, 10, 8, 5):  # HPIPM's partial condensing to _n2 stages, SPEED and SPEED_ABS
+for _n2 in (20, 10, 8, 5):  # HPIPM's partial condensing to _n2 stages, SPEED, SPEED_ABS, SPEED + abs_form
     CANDIDATES[f"cond {_n2}"] = {"cond_horizon": _n2}
     CANDIDATES[f"cond {_n2} speed_abs"] = {"cond_horizon": _n2, "mode": "speed_abs"}
+    CANDIDATES[f"cond {_n2} abs_form"] = {"cond_horizon": _n2, "abs_form": 1}  # SPEED, absolute formulation
+CANDIDATES["abs_form"] = {"abs_form": 1}
 
 
 def fits(changes: dict, horizon: int) -> bool:
     """Whether a candidate applies to a horizon of ``horizon`` stages: a condensing horizon must
-    divide it into equal blocks of at least 2 stages (the others are skipped on that vessel)."""
+    divide it into equal blocks of at least 2 stages (the others are skipped on that vessel).
+
+    Parameters
+    ----------
+    changes : dict
+        The candidate's changes to the default ``HpipmSettings``.
+    horizon : int
+        The vessel's NMPC horizon N (stages).
+
+    Returns
+    -------
+    bool
+    """
     n2 = changes.get("cond_horizon", 0)
     return n2 == 0 or (n2 < horizon and horizon % n2 == 0)
 
