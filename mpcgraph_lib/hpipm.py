@@ -102,7 +102,10 @@ class HpipmSettings:
         rows with the same slacks), solved by the same interior-point method and expanded back to
         the full QP's solution; the dual warm start is then the condensed QP's.  0: no condensing.
         Not combined with ``shift_duals``, ``warm_slacks``, ``warm_costates``, ``warm_mu`` or
-        ``warm_cap`` (they work on the full QP's stages; ``ValueError``).
+        ``warm_cap`` (they work on the full QP's stages; ``ValueError``).  In ``"speed"`` mode
+        the condensed QPs need the ROBUST retry more often than the full ones (they lose
+        stationarity accuracy near convergence); ``"speed_abs"`` does not (measured in
+        ``docs/performance.md``).
 
     Raises
     ------
