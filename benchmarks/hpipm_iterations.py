@@ -48,6 +48,12 @@ for _n2 in (20, 10, 8, 5):  # HPIPM's partial condensing to _n2 stages, SPEED, S
     CANDIDATES[f"cond {_n2} speed_abs"] = {"cond_horizon": _n2, "mode": "speed_abs"}
     CANDIDATES[f"cond {_n2} abs_form"] = {"cond_horizon": _n2, "abs_form": 1}  # SPEED, absolute formulation
 CANDIDATES["abs_form"] = {"abs_form": 1}
+# SPEED with condensing loses stationarity accuracy near mu 1e-13 (docs/performance.md): a floor on
+# the barrier parameter, or the classical Riccati recursion in the IPM
+CANDIDATES["tau_min 1e-10"] = {"tau_min": 1e-10}
+for _n2 in (20, 10, 5):
+    CANDIDATES[f"cond {_n2} tau_min 1e-10"] = {"cond_horizon": _n2, "tau_min": 1e-10}
+CANDIDATES["cond 10 ric_alg 0"] = {"cond_horizon": 10, "ric_alg": 0}
 
 
 def fits(changes: dict, horizon: int) -> bool:

@@ -106,6 +106,13 @@ class HpipmSettings:
         the condensed QPs need the ROBUST retry more often than the full ones (they lose
         stationarity accuracy near convergence); ``"speed_abs"`` does not (measured in
         ``docs/performance.md``).
+    ric_alg : int
+        HPIPM's Riccati algorithm in the interior-point method (``0`` classical, ``1`` square
+        root; negative: the mode's default, 1); the ROBUST retry keeps its default.
+    tau_min : float
+        HPIPM's smallest barrier parameter the interior-point method aims at (dimensionless
+        product of multiplier and slack units; 0: the mode's default, 1e-16); the ROBUST retry
+        keeps its default.
 
     Raises
     ------
@@ -137,6 +144,8 @@ class HpipmSettings:
     warm_slacks: bool = False
     warm_costates: bool = False
     cond_horizon: int = 0
+    ric_alg: int = -1
+    tau_min: float = 0.0
 
     def __post_init__(self) -> None:
         if self.cond_horizon < 0:
@@ -159,7 +168,8 @@ class HpipmSettings:
              self.robust_iter_max, (3 if self.hot_start else 2) if self.warm_start else 0, self.mu0,
              int(self.shift_duals), self.split_step, self.lam0_min, self.t0_min, self.abs_form, self.pred_corr,
              self.cond_pred_corr, self.reg_prim, self.t0_init, self.warm_mu,
-             self.warm_cap, int(self.warm_slacks), int(self.warm_costates), self.cond_horizon],
+             self.warm_cap, int(self.warm_slacks), int(self.warm_costates), self.cond_horizon,
+             self.ric_alg, self.tau_min],
             dtype=float,
         )  # fmt: skip
 

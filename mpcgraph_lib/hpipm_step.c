@@ -146,7 +146,8 @@ static void set_arg(struct d_ocp_qp_ipm_arg *arg, int mode, int iter_max, const 
 /* settings: [mode, iter_max, tol_stat, tol_eq, tol_ineq, tol_comp, robust iter_max, warm start
    (0: cold, 2: from the last QP's multipliers and slacks, 3: HPIPM's hot start), mu0 (0: HPIPM's
    default), shift (1: the caller's state shifted by one stage), then set_arg's extra entries,
-   warm_mu, warm_cap, warm_t, warm_pi, the condensing horizon (0: none; else 1 .. NS)] */
+   warm_mu, warm_cap, warm_t, warm_pi, the condensing horizon (0: none; else 1 .. NS), the IPM's
+   ric_alg (negative: the mode's default), tau_min (0: the mode's default)] */
 void *mpc_create(const double *settings) {
   ctx_t *c = (ctx_t *)zalloc(sizeof(ctx_t));
   if (!c) return NULL;
@@ -205,6 +206,8 @@ void *mpc_create(const double *settings) {
   }
   c->warm = (int)settings[7];
   set_arg(&c->arg[0], (int)settings[0], (int)settings[1], settings + 2, c->warm, settings[8], settings + 10);
+  if (settings[23] >= 0) { int r = (int)settings[23]; d_ocp_qp_ipm_arg_set_ric_alg(&r, &c->arg[0]); }
+  if (settings[24] > 0) { double tm = settings[24]; d_ocp_qp_ipm_arg_set_tau_min(&tm, &c->arg[0]); }
   set_arg(&c->arg[1], ROBUST, (int)settings[6], settings + 2, 0, 0.0, NULL);
   c->shift = (int)settings[9];
   c->warm_mu = settings[18];
