@@ -291,3 +291,31 @@ def test_cond_horizon_is_checked():
     mission = simulate.prepare(scenarios.get_scenario("fully-actuated"))
     with pytest.raises(ValueError, match="exceeds the horizon"):
         HpipmStep(mission.mpc.ocp, "too_long", HpipmSettings(cond_horizon=21))
+
+
+@pytest.mark.parametrize("mode", ["speed", "speed_abs"])
+def test_a_condensed_solve_depends_on_its_arguments_not_on_earlier_solves(mode):
+    """As ``test_a_solve_depends_on_its_arguments_not_on_earlier_solves``, with partial
+    condensing: the condensed QP's state (the dual warm start) holds only numbers HPIPM computed
+    for this QP.  (SPEED_ABS does not compute the dynamics multipliers unless asked; with
+    condensing they were then stale workspace values, the plan depended on earlier solves, and
+    the state grew to 1e52 over a replay.)"""
+    from mpcgraph_lib.hpipm import HpipmSettings
+
+    mission = simulate.prepare(scenarios.get_scenario("differential"))
+    pol = mission.policy
+    mpc = NodeMPC(
+        mission.vessel, mission.scenario.mpc, mission.terminal, qp_settings=HpipmSettings(mode=mode, cond_horizon=5)
+    )
+    node = pol.route[0]
+    args = (pol.rects[node], pol.ref[node], float(pol.heading[node]))
+    x = np.array([*mission.scenario.start, 0.0, 0.0, 0.0])
+    first = mpc.solve(x, *args)
+    x1 = mpc.predict(x, first.F)
+    second = mpc.solve(x1, *args, warm=first.warm)
+    for dx in (0.3, -0.2):  # other solves, cold and warm, in between
+        other = mpc.solve(x + dx, *args)
+        mpc.solve(mpc.predict(x + dx, other.F), *args, warm=other.warm)
+    again = mpc.solve(x1, *args, warm=first.warm)
+    assert np.array_equal(again.warm.qp, second.warm.qp)
+    assert np.array_equal(again.U, second.U) and np.array_equal(again.X, second.X)
