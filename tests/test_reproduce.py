@@ -42,7 +42,12 @@ EXPECTED = {
     ],
     "10_trajectory_baseline": ["baseline_success_vs_snr.png", "baseline_comparison.md"],
     "11_results": ["results.md"],
-    "12_currents_and_wind": ["sea_observer.png", "sea_success_vs_current.png", "sea_comparison.md", "sea_drift_run.png"],
+    "12_currents_and_wind": [
+        "sea_observer.png",
+        "sea_success_vs_current.png",
+        "sea_comparison.md",
+        "sea_drift_run.png",
+    ],
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
