@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from cases import repr_before_added_fields
 from cli_checks import assert_user_error, run
 
 from mpcgraph_lib import estimate, montecarlo, ocp, scenarios, sea, simulate
@@ -180,9 +181,7 @@ def test_a_study_with_the_estimate_is_another_study_and_one_without_resumes(tmp_
     assert on != ident and on["scenario_settings"]["estimate"] == "'current'"
     assert {k: v for k, v in on["scenario_settings"].items() if k != "estimate"} == ident["scenario_settings"]
     # the first identity form (repr of the scenario, written before these fields) still matches
-    old_repr = repr(sc)
-    for field in ("footprint='centre'", "sea=None", "tracking=None", "estimate='none'"):  # added after that form
-        old_repr = old_repr.replace(f"{field}, ", "")
+    old_repr = repr_before_added_fields(sc)
     first = {"scenario": sc.name, "scenario_repr": old_repr, "snr": 1.0, "snr_db": False, "seed_base": 0}
     assert montecarlo.StudyConfig(sc, snr=1.0).matches_first_form({**first, "method": "mpc-graph"})
     # a study written without the key resumes; the same folder refuses the study with the estimate

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
+from cases import repr_before_added_fields
 from cli_checks import assert_user_error, run
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -226,7 +227,7 @@ def test_a_study_of_the_centre_keeps_its_identity_and_the_hull_is_another_study(
     assert "footprint" not in ident["scenario_settings"]
     hull = montecarlo.StudyConfig(dataclasses.replace(sc, footprint="hull"), snr=1.0).identity()
     assert hull["scenario_settings"]["footprint"] == "'hull'" and hull != ident
-    old_repr = repr(sc).replace("footprint='centre', ", "").replace("sea=None, ", "")  # neither existed then
+    old_repr = repr_before_added_fields(sc)  # none of the later fields existed then
     first = {"scenario": sc.name, "scenario_repr": old_repr, "snr": 1.0, "snr_db": False, "seed_base": 0}
     assert montecarlo.StudyConfig(sc, snr=1.0).matches_first_form({**first, "method": "mpc-graph"})
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cases import repr_before_added_fields
 from hypothesis import given
 from hypothesis import strategies as st
 from processes import proc_stats
@@ -592,7 +593,7 @@ def _first_form(cfg: StudyConfig) -> dict:
     """``study.json`` as the code before issue 23 wrote it."""
     return {
         "scenario": cfg.scenario.name,
-        "scenario_repr": repr(cfg.scenario).replace("sea=None, ", ""),  # the sea (issue 24) came later
+        "scenario_repr": repr_before_added_fields(cfg.scenario),  # the fields that came later left out
         "snr": cfg.snr,
         "snr_db": cfg.snr_db,
         "seed_base": cfg.seed_base,

@@ -9,6 +9,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from cases import ADDED_LATER, repr_before_added_fields
 from cli_checks import assert_user_error, run
 
 from mpcgraph_lib import montecarlo, scenarios, sea, simulate, vessels
@@ -211,13 +212,7 @@ def test_a_calm_sea_is_no_sea_and_bad_values_are_refused():
 def test_a_study_without_a_sea_keeps_its_identity_and_a_current_is_another_study():
     sc = scenarios.get_scenario("fully-actuated")
     ident = montecarlo.StudyConfig(sc, snr=1.0).identity()
-    added_later = {
-        "footprint": "centre",
-        "sea": None,
-        "tracking": None,
-        "estimate": "none",
-    }  # at these values: left out
-    before = {f.name for f in dataclasses.fields(sc)} - {"description", "map", "vessel", *added_later}
+    before = {f.name for f in dataclasses.fields(sc)} - {"description", "map", "vessel", *ADDED_LATER}
     assert set(ident["scenario_settings"]) == before
     current = dataclasses.replace(sc, sea=sea.Sea(current_speed=0.05, current_direction=90.0))
     other = montecarlo.StudyConfig(current, snr=1.0).identity()
@@ -226,9 +221,7 @@ def test_a_study_without_a_sea_keeps_its_identity_and_a_current_is_another_study
     faster = dataclasses.replace(sc, sea=sea.Sea(current_speed=0.06, current_direction=90.0))
     assert montecarlo.StudyConfig(faster, snr=1.0).identity() != other
     # the form before issue 23 (repr of the scenario, written before the sea existed) still matches
-    old_repr = repr(sc)
-    for name, value in added_later.items():
-        old_repr = old_repr.replace(f"{name}={value!r}, ", "")
+    old_repr = repr_before_added_fields(sc)
     first = {"scenario": sc.name, "scenario_repr": old_repr, "snr": 1.0, "snr_db": False, "seed_base": 0}
     assert montecarlo.StudyConfig(sc, snr=1.0).matches_first_form({**first, "method": "mpc-graph"})
 
