@@ -147,20 +147,27 @@ def test_a_solve_depends_on_its_arguments_not_on_earlier_solves(name):
     the caller's WarmStart (HPIPM's dual warm start included): the same state and warm start
     give the same plan, bit for bit, whatever was solved in between."""
     mission = simulate.prepare(scenarios.get_scenario(name))
-    mpc, pol = mission.mpc, mission.policy
+    first, second, again, cold_again = _solved_again_after_others(mission, mission.mpc)
+    assert second.warm.qp is not None  # the warm start carries the QP's state
+    assert np.array_equal(again.U, second.U) and np.array_equal(again.X, second.X)
+    assert np.array_equal(cold_again.U, first.U)
+
+
+def _solved_again_after_others(mission, mpc):
+    """At the mission's start: a cold solve, a warm one from it, other cold and warm solves, then
+    the warm one again and the cold one again (first, second, again, cold_again)."""
+    pol = mission.policy
     node = pol.route[0]
     args = (pol.rects[node], pol.ref[node], float(pol.heading[node]))
     x = np.array([*mission.scenario.start, 0.0, 0.0, 0.0])
     first = mpc.solve(x, *args)
     x1 = mpc.predict(x, first.F)
     second = mpc.solve(x1, *args, warm=first.warm)
-    assert second.warm.qp is not None  # the warm start carries the QP's state
     for dx in (0.3, -0.2):  # other solves, cold and warm, in between
         other = mpc.solve(x + dx, *args)
         mpc.solve(mpc.predict(x + dx, other.F), *args, warm=other.warm)
     again = mpc.solve(x1, *args, warm=first.warm)
-    assert np.array_equal(again.U, second.U) and np.array_equal(again.X, second.X)
-    assert np.array_equal(mpc.solve(x, *args).U, first.U)
+    return first, second, again, mpc.solve(x, *args)
 
 
 @pytest.mark.parametrize("name", ["fully-actuated", "differential"])
@@ -303,19 +310,9 @@ def test_a_condensed_solve_depends_on_its_arguments_not_on_earlier_solves(mode):
     from mpcgraph_lib.hpipm import HpipmSettings
 
     mission = simulate.prepare(scenarios.get_scenario("differential"))
-    pol = mission.policy
     mpc = NodeMPC(
         mission.vessel, mission.scenario.mpc, mission.terminal, qp_settings=HpipmSettings(mode=mode, cond_horizon=5)
     )
-    node = pol.route[0]
-    args = (pol.rects[node], pol.ref[node], float(pol.heading[node]))
-    x = np.array([*mission.scenario.start, 0.0, 0.0, 0.0])
-    first = mpc.solve(x, *args)
-    x1 = mpc.predict(x, first.F)
-    second = mpc.solve(x1, *args, warm=first.warm)
-    for dx in (0.3, -0.2):  # other solves, cold and warm, in between
-        other = mpc.solve(x + dx, *args)
-        mpc.solve(mpc.predict(x + dx, other.F), *args, warm=other.warm)
-    again = mpc.solve(x1, *args, warm=first.warm)
+    _, second, again, _ = _solved_again_after_others(mission, mpc)
     assert np.array_equal(again.warm.qp, second.warm.qp)
     assert np.array_equal(again.U, second.U) and np.array_equal(again.X, second.X)
