@@ -13,7 +13,7 @@ and the command line words them as its flags (``--out``, ``use --force``).
 
 from __future__ import annotations
 
-__all__ = ["MpcGraphError", "MapError", "VesselError", "ConfigError", "PlanningError"]
+__all__ = ["MpcGraphError", "MapError", "VesselError", "ConfigError", "PlanningError", "check_choice"]
 
 
 class MpcGraphError(ValueError):
@@ -46,3 +46,30 @@ class ConfigError(MpcGraphError):
 
 class PlanningError(MpcGraphError):
     """The planning problem has no answer (start in an obstacle, goal unreachable)."""
+
+
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
+    """A setting that must be one of a few words, checked.
+
+    Parameters
+    ----------
+    name : str
+        The library argument's name (named in the message and in ``arguments``).
+    value : object
+        The value given.
+    choices : tuple of str
+        The words it may be.
+
+    Returns
+    -------
+    str
+        ``value``.
+
+    Raises
+    ------
+    ConfigError
+        Any other value: ``"<name> must be one of <choices>, got <value>"``.
+    """
+    if not isinstance(value, str) or value not in choices:
+        raise ConfigError(f"{name} must be one of {', '.join(choices)}, got {value!r}", arguments=(name,))
+    return value

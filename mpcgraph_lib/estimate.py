@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, check_choice
 from .mpc import MPCConfig, MPCResult, NodeMPC, WarmStart
 from .ocp import NodeOCP, transcribe
 from .terminal import TerminalIngredients
@@ -77,9 +77,7 @@ def check_estimate(estimate: Any) -> str:
     ConfigError
         For any other value (one line, naming ``estimate``).
     """
-    if not isinstance(estimate, str) or estimate not in ESTIMATES:
-        raise ConfigError(f"estimate must be one of {', '.join(ESTIMATES)}, got {estimate!r}", arguments=("estimate",))
-    return estimate
+    return check_choice("estimate", estimate, ESTIMATES)
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .errors import ConfigError
+from .errors import check_choice
 from .recording import hull_outline
 
 __all__ = ["FOOTPRINTS", "check_footprint", "footprint_radius", "hull_polygon", "HullCheck"]
@@ -51,9 +51,7 @@ def check_footprint(value: Any) -> str:
     ConfigError
         Any other value (one line naming it).
     """
-    if not isinstance(value, str) or value not in FOOTPRINTS:
-        raise ConfigError(f"footprint must be one of {', '.join(FOOTPRINTS)}, got {value!r}")
-    return value
+    return check_choice("footprint", value, FOOTPRINTS)
 
 
 def footprint_radius(length: float, beam: float) -> float:

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import check_choice
 from .files import write_bytes_atomic, write_npy_atomic
 from .rates import rate_text, wilson_interval
 from .studyfolder import RECORD_MODES, StudyFolder, path_times
@@ -32,9 +32,7 @@ def check_record(record: Any) -> str:
     -------
     str
     """
-    if not isinstance(record, str) or record not in RECORD_MODES:
-        raise ConfigError(f"record must be one of {', '.join(RECORD_MODES)}, got {record!r}", arguments=("record",))
-    return record
+    return check_choice("record", record, RECORD_MODES)
 
 
 def save_run_recordings(folder: StudyFolder, row: dict[str, Any]) -> None:
