@@ -208,9 +208,11 @@ void *mpc_create(const double *settings) {
   set_arg(&c->arg[0], (int)settings[0], (int)settings[1], settings + 2, c->warm, settings[8], settings + 10);
   if (settings[23] >= 0) { int r = (int)settings[23]; d_ocp_qp_ipm_arg_set_ric_alg(&r, &c->arg[0]); }
   if (settings[24] > 0) { double tm = settings[24]; d_ocp_qp_ipm_arg_set_tau_min(&tm, &c->arg[0]); }
-  if (c->cond) { /* the condensed QP's dynamics multipliers are needed (expand_sol copies them into each
-                    block's last stage, the warm start reloads them): SPEED_ABS does not compute them
-                    by default, and the stale values then grew without bound (seen at N2 = 5) */
+  { /* the dynamics multipliers are needed in every mode: the SQP's merit penalty is set from them,
+       the warm start reloads them, and with condensing expand_sol copies them into each block's
+       last stage.  SPEED_ABS does not compute them by default: they then stayed the warm start's
+       (or zero from a cold start), the line search weighed the dynamics gaps by a stale penalty,
+       and with condensing the stale values grew without bound (seen at N2 = 5) */
     int one = 1;
     d_ocp_qp_ipm_arg_set_comp_dual_sol_eq(&one, &c->arg[0]);
   }

@@ -300,19 +300,48 @@ def test_cond_horizon_is_checked():
         HpipmStep(mission.mpc.ocp, "too_long", HpipmSettings(cond_horizon=21))
 
 
+@pytest.mark.parametrize("cond_horizon", [0, 5])
 @pytest.mark.parametrize("mode", ["speed", "speed_abs"])
-def test_a_condensed_solve_depends_on_its_arguments_not_on_earlier_solves(mode):
-    """As ``test_a_solve_depends_on_its_arguments_not_on_earlier_solves``, with partial
-    condensing: the condensed QP's state (the dual warm start) holds only numbers HPIPM computed
-    for this QP.  (SPEED_ABS does not compute the dynamics multipliers unless asked; with
-    condensing they were then stale workspace values, the plan depended on earlier solves, and
-    the state grew to 1e52 over a replay.)"""
+def test_each_mode_solve_depends_on_its_arguments_not_on_earlier_solves(mode, cond_horizon):
+    """As ``test_a_solve_depends_on_its_arguments_not_on_earlier_solves``, in each mode, with and
+    without partial condensing: the QP's state (the dual warm start) holds only numbers HPIPM
+    computed for this QP.  (SPEED_ABS does not compute the dynamics multipliers unless asked;
+    with condensing they were then stale workspace values, the plan depended on earlier solves,
+    and the state grew to 1e52 over a replay; without condensing the merit penalty of the SQP's
+    line search read them.)"""
     from mpcgraph_lib.hpipm import HpipmSettings
 
     mission = simulate.prepare(scenarios.get_scenario("differential"))
     mpc = NodeMPC(
-        mission.vessel, mission.scenario.mpc, mission.terminal, qp_settings=HpipmSettings(mode=mode, cond_horizon=5)
+        mission.vessel,
+        mission.scenario.mpc,
+        mission.terminal,
+        qp_settings=HpipmSettings(mode=mode, cond_horizon=cond_horizon),
     )
     _, second, again, _ = _solved_again_after_others(mission, mpc)
     assert np.array_equal(again.warm.qp, second.warm.qp)
     assert np.array_equal(again.U, second.U) and np.array_equal(again.X, second.X)
+
+
+@pytest.mark.parametrize("name", ["fully-actuated", "differential"])
+def test_speed_abs_solves_the_same_qp_as_speed(name):
+    """HPIPM's SPEED_ABS mode (complementarity-only exit test) gives SPEED's plan to within the
+    accuracy of its exit test, on a cold start (the node's first sample: several SQP iterations,
+    the line search weighing the dynamics gaps by the QP's multipliers) and warm-started from it.
+    SPEED_ABS computes the dynamics multipliers only when asked; before it was asked, the line
+    search read stale ones and the two modes' thrusts differed by 1-23 N here."""
+    from mpcgraph_lib.hpipm import HpipmSettings
+
+    mission = simulate.prepare(scenarios.get_scenario(name))
+    pol = mission.policy
+    node = pol.route[0]
+    args = (pol.rects[node], pol.ref[node], float(pol.heading[node]))
+    x = np.array([*mission.scenario.start, 0.0, 0.0, 0.0])
+    plans = []
+    for mode in ("speed", "speed_abs"):
+        mpc = NodeMPC(mission.vessel, mission.scenario.mpc, mission.terminal, qp_settings=HpipmSettings(mode=mode))
+        cold = mpc.solve(x, *args)
+        plans.append((cold, mpc.solve(mpc.predict(x, cold.F), *args, warm=cold.warm)))
+    for speed, speed_abs in zip(*plans):
+        assert speed.success and speed_abs.success and not speed_abs.rescued
+        assert np.max(np.abs(speed.U - speed_abs.U)) <= 0.05, np.max(np.abs(speed.U - speed_abs.U))  # N
