@@ -151,13 +151,14 @@ class BezierPath:
         """
         h = self.points.shape[1] - 1
         sig = np.linspace(0.0, 1.0, per_segment)
+        b0, b1, b2 = _bernstein(h, sig), _bernstein(h - 1, sig), _bernstein(h - 2, sig)  # the same for every segment
         out = [[], [], [], []]
         for k, (P, T) in enumerate(zip(self.points, self.durations)):
             D1 = h / T * np.diff(P, axis=0)
             D2 = (h - 1) / T * np.diff(D1, axis=0)
-            out[0].append(_bernstein(h, sig) @ P)
-            out[1].append(_bernstein(h - 1, sig) @ D1)
-            out[2].append(_bernstein(h - 2, sig) @ D2)
+            out[0].append(b0 @ P)
+            out[1].append(b1 @ D1)
+            out[2].append(b2 @ D2)
             out[3].append(np.full(per_segment, k))
         return tuple(np.concatenate(o) for o in out)  # type: ignore[return-value]
 
@@ -314,7 +315,7 @@ def _solve_qp(H: np.ndarray, A: np.ndarray, b: np.ndarray, lbx: np.ndarray, ubx:
     qp = ca.conic(
         "path_qp",
         "highs",
-        {"h": ca.DM(H).sparsity(), "a": ca.DM(A).sparsity()},
+        {"h": ca.Sparsity.dense(*H.shape), "a": ca.Sparsity.dense(*A.shape)},  # as ca.DM(H) has, without the copy
         {"highs": {"output_flag": False}, "error_on_fail": False, "print_time": False},
     )
     sol = qp(h=H, g=np.zeros(len(H)), a=A, lba=b, uba=b, lbx=lbx, ubx=ubx)
@@ -542,13 +543,7 @@ def time_parameterise(
             np.sqrt(rdot_cap / np.maximum(dkds, 1e-9)),
         ]
     )
-    v = vmax.copy()
-    v[0] = min(max(speed0, 0.0), vmax[0])
-    for i in range(len(v) - 1):
-        v[i + 1] = min(v[i + 1], math.sqrt(v[i] ** 2 + 2 * a_acc * ds[i]))
-    v[-1] = 0.0
-    for i in range(len(v) - 2, -1, -1):
-        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2 * a_dec * ds[i]))
+    v = _speed_profile(vmax, ds, speed0, a_acc, a_dec)
     vm = v[:-1] + v[1:]
     dt = np.where(vm > 0, 2 * ds / np.maximum(vm, 1e-12), 0.0)
     t = np.concatenate([[0.0], np.cumsum(dt)])
@@ -556,6 +551,33 @@ def time_parameterise(
     return Trajectory(
         t=t, xy=p, psi=psi, speed=v, yaw_rate=kappa * v, s=s, node=path.box_ids[seg].astype(np.int64), path=path
     )
+
+
+def _speed_profile(vmax: np.ndarray, ds: np.ndarray, speed0: float, a_acc: float, a_dec: float) -> np.ndarray:
+    """Speeds (m/s) at the samples: within ``vmax``, reached from ``speed0`` at acceleration ``a_acc``
+    and brought to rest at the end at deceleration ``a_dec`` (m/s^2) over the sample spacings ``ds`` (m).
+
+    A forward and a backward pass over Python floats (the recurrences are sequential): ``v[i+1] =
+    min(vmax[i+1], sqrt(v[i]**2 + 2 a ds[i]))``, and the same backwards from rest.  Written as a
+    loop over ``zip`` rather than indexing the arrays element by element, for a third of the
+    time and the same floating-point operations."""
+    sqrt = math.sqrt
+    two_acc, two_dec = 2 * a_acc, 2 * a_dec
+    caps = vmax.tolist()
+    steps = ds.tolist()
+    prev = min(max(speed0, 0.0), caps[0])
+    fwd = [prev]
+    for cap, d in zip(caps[1:], steps):
+        x = sqrt(prev**2 + two_acc * d)
+        prev = x if x < cap else cap  # min(cap, x)
+        fwd.append(prev)
+    prev = 0.0  # at rest at the end
+    back = [prev]
+    for cap, d in zip(reversed(fwd[:-1]), reversed(steps)):
+        x = sqrt(prev**2 + two_dec * d)
+        prev = x if x < cap else cap
+        back.append(prev)
+    return np.array(back[::-1])
 
 
 def plan_trajectory(
