@@ -327,10 +327,6 @@ def _controlled_scenario(args: argparse.Namespace, method: str) -> Any:
 
         sc = with_replan_error(sc, None if args.replan_error == "off" else args.replan_error)
     if args.estimate is not None:
-        if method != "mpc-graph" and args.estimate != "none":
-            raise ConfigError(
-                f"--estimate {args.estimate} is a setting of --method mpc-graph, not of --method {method}"
-            )
         sc = replace(sc, estimate=args.estimate)
     return _with_sea(sc, args)
 
@@ -577,7 +573,7 @@ def _control_options(p: argparse.ArgumentParser) -> None:
 
 _ESTIMATE_HELP = (
     "what the NMPC knows of the sea: none (default, the paper's setting: unaware) or current (a current "
-    "observer feeding the NMPC's prediction model; --method mpc-graph only); written into summary.json"
+    "observer feeding the prediction model of either method's NMPC); written into summary.json"
 )
 
 

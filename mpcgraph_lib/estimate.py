@@ -49,6 +49,7 @@ __all__ = [
     "OBSERVER_TAU",
     "ObserverState",
     "CurrentObserver",
+    "CurrentEstimating",
     "CurrentAwareMPC",
     "check_estimate",
     "estimate_summary",
@@ -176,7 +177,106 @@ class CurrentObserver:
         return ObserverState(np.array(c, dtype=float), x)
 
 
-class CurrentAwareMPC(NodeMPC):
+class CurrentEstimating:
+    """What an NMPC predicting in the observer's current estimate adds to its solver (a mixin).
+
+    :class:`CurrentAwareMPC` (MPC-Graph's) and
+    :class:`~mpcgraph_lib.tracking.CurrentAwareTrackingMPC` (the trajectory baseline's) put it
+    before their NMPC class: a solve first updates the estimate from the warm start's observer
+    state (:meth:`observe`), and the result's warm start carries the estimate, the measured
+    state and the commanded thrust (:meth:`with_estimate`, :meth:`fallback`).  The class using
+    it sets :attr:`observer` and has a prediction model with the current as its parameters
+    ``p[ocp.current]``.
+
+    Attributes
+    ----------
+    observer : CurrentObserver
+        The observer (the plant's integrator and the gain).
+    """
+
+    observer: CurrentObserver
+
+    def observe(self, x: np.ndarray, warm: WarmStart | None) -> ObserverState:
+        """The current estimate at the measured state ``x``, updated from the run's observer state.
+
+        Parameters
+        ----------
+        x : (6,) array
+            Measured state (m, m, rad, m/s, m/s, rad/s).
+        warm : WarmStart or None
+            The run's warm start (its ``observer``); ``None`` at the start of a run.
+
+        Returns
+        -------
+        ObserverState
+        """
+        return self.observer.update(warm.observer if warm is not None else None, x)
+
+    def with_estimate(self, res: MPCResult, est: ObserverState) -> MPCResult:
+        """``res`` with the estimate it used: its warm start carries the observer state and, when
+        the solve succeeded, the plan's first thrust as the command; ``res.current`` is set.
+
+        Parameters
+        ----------
+        res : MPCResult
+            The solve's result (changed in place).
+        est : ObserverState
+            What :meth:`observe` returned for this solve.
+
+        Returns
+        -------
+        MPCResult
+            ``res``.
+        """
+        command = res.F.copy() if res.success else None
+        res.warm = dataclasses.replace(res.warm or WarmStart(), observer=dataclasses.replace(est, F=command))
+        res.current = est.current.copy()
+        return res
+
+    def fallback(self, x: np.ndarray, warm: WarmStart | None) -> tuple[np.ndarray, WarmStart | None]:
+        """As :meth:`~mpcgraph_lib.mpc.NodeMPC.fallback`, the returned thrust kept as the observer's command.
+
+        Parameters
+        ----------
+        x : (6,) array
+            Current state (m, m, rad, m/s, m/s, rad/s).
+        warm : WarmStart or None
+            The run's warm start.
+
+        Returns
+        -------
+        F : (m,) ndarray
+            Thruster forces in N.
+        warm : WarmStart
+            The shifted warm start, its observer state holding ``x`` and ``F``.
+        """
+        F, nxt = super().fallback(x, warm)  # type: ignore[misc]
+        obs = warm.observer if warm is not None and warm.observer is not None else self.observer.start()
+        obs = dataclasses.replace(obs, x=np.array(x, dtype=float), F=np.array(F, dtype=float))
+        return F, dataclasses.replace(nxt or WarmStart(), observer=obs)
+
+    def predict(self, x: np.ndarray, F: np.ndarray, current: np.ndarray | None = None) -> np.ndarray:
+        """One step of the prediction model in a current.
+
+        Parameters
+        ----------
+        x : (6,) array
+            State (m, m, rad, m/s, m/s, rad/s).
+        F : (m,) array
+            Thruster forces in N, held over the interval.
+        current : (2,) array, optional
+            Water current in the map frame in m/s (default zero).
+
+        Returns
+        -------
+        (6,) ndarray
+            The predicted state after ``dt``.
+        """
+        c = np.zeros(2) if current is None else np.asarray(current, dtype=float)
+        return np.array(self.ocp.step(x, F, c)).ravel()  # type: ignore[attr-defined]
+
+
+class CurrentAwareMPC(CurrentEstimating, NodeMPC):
     """The NMPC with a current estimate: :class:`~mpcgraph_lib.mpc.NodeMPC` predicting in ``V_hat``.
 
     Its problem is :func:`~mpcgraph_lib.ocp.transcribe` with ``current=True`` (parameters
@@ -268,56 +368,10 @@ class CurrentAwareMPC(NodeMPC):
             the plan's first thrust as the command when the solve succeeded.
         """
         x = np.asarray(x, dtype=float)
-        est = self.observer.update(warm.observer if warm is not None else None, x)
+        est = self.observe(x, warm)
         p = self.parameters(x, rect, ref, heading, goal_node, est.current)
         switched = warm is None or warm.p is None or not np.array_equal(p[6:14], warm.p[6:14])
-        res = self._solve_parameters(x, p, warm, switched)
-        command = res.F.copy() if res.success else None
-        res.warm = dataclasses.replace(res.warm or WarmStart(), observer=dataclasses.replace(est, F=command))
-        res.current = est.current.copy()
-        return res
-
-    def fallback(self, x: np.ndarray, warm: WarmStart | None) -> tuple[np.ndarray, WarmStart | None]:
-        """As :meth:`~mpcgraph_lib.mpc.NodeMPC.fallback`, the returned thrust kept as the observer's command.
-
-        Parameters
-        ----------
-        x : (6,) array
-            Current state (m, m, rad, m/s, m/s, rad/s).
-        warm : WarmStart or None
-            The run's warm start.
-
-        Returns
-        -------
-        F : (m,) ndarray
-            Thruster forces in N.
-        warm : WarmStart
-            The shifted warm start, its observer state holding ``x`` and ``F``.
-        """
-        F, nxt = super().fallback(x, warm)
-        obs = warm.observer if warm is not None and warm.observer is not None else self.observer.start()
-        obs = dataclasses.replace(obs, x=np.array(x, dtype=float), F=np.array(F, dtype=float))
-        return F, dataclasses.replace(nxt or WarmStart(), observer=obs)
-
-    def predict(self, x: np.ndarray, F: np.ndarray, current: np.ndarray | None = None) -> np.ndarray:
-        """One step of the prediction model in a current.
-
-        Parameters
-        ----------
-        x : (6,) array
-            State (m, m, rad, m/s, m/s, rad/s).
-        F : (m,) array
-            Thruster forces in N, held over the interval.
-        current : (2,) array, optional
-            Water current in the map frame in m/s (default zero).
-
-        Returns
-        -------
-        (6,) ndarray
-            The predicted state after ``dt``.
-        """
-        c = np.zeros(2) if current is None else np.asarray(current, dtype=float)
-        return np.array(self.ocp.step(x, F, c)).ravel()
+        return self.with_estimate(self._solve_parameters(x, p, warm, switched), est)
 
 
 def estimate_summary(

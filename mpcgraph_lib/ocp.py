@@ -456,7 +456,9 @@ class _SoftBox:
         return ca.Function("box_bounds", [self.p], [self.lo, self.hi])
 
 
-def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None = None) -> NodeOCP:
+def transcribe_tracking(
+    vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None = None, current: bool = False
+) -> NodeOCP:
     """Transcribe the trajectory baseline's tracking NMPC (see :mod:`~mpcgraph_lib.tracking`).
 
     The same multiple shooting, model, weights, thrust bounds and softened surge and yaw-rate
@@ -475,6 +477,10 @@ def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIng
     terminal : TerminalIngredients or None, optional
         Source of the terminal weight ``P`` (its region is not imposed); ``None``:
         ``terminal_scale * Q``.
+    current : bool, optional
+        Predict in a water current ``V_c`` (map frame, m/s) given as two more parameters after
+        the references, ``p[6 (N + 2) :]``, as :func:`transcribe` does; ``False`` (default):
+        the problem of before, unchanged.
 
     Returns
     -------
@@ -488,8 +494,15 @@ def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIng
     Qd, Rd = cfg.weights(vessel)
     P, _ = _terminal_weight(cfg, terminal, Qd)
     xs, Fs = ca.SX.sym("x", nx), ca.SX.sym("F", nF)
-    step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
-    p = ca.SX.sym("p", nx * (N + 2))
+    n_ref = nx * (N + 2)
+    if current:
+        step = _current_step(vessel, cfg, xs, Fs)
+        p = ca.SX.sym("p", n_ref + 2)
+        model = (p[n_ref : n_ref + 2],)
+    else:
+        step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
+        p = ca.SX.sym("p", n_ref)
+        model = ()
     refs = [p[nx * (k + 1) : nx * (k + 2)] for k in range(N + 1)]
     Q, R = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd))
 
@@ -508,7 +521,7 @@ def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIng
         ek = err(X[k], refs[k])
         J += cfg.dt * (ca.mtimes([ek.T, Q, ek]) + ca.mtimes([Fk.T, R, Fk]))
         J += box.penalty(Sk)
-        xn = step(X[k], Fk)
+        xn = step(X[k], Fk, *model)
         blocks.add_g(k, _GAP, X[k + 1] - xn, [0.0] * nx, [0.0] * nx)
         if k == 0:
             blocks.add_g(k, _PIN, X[0] - p[0:6], [0.0] * nx, [0.0] * nx)
@@ -517,7 +530,7 @@ def transcribe_tracking(vessel: Vessel, config: MPCConfig, terminal: TerminalIng
     eN = err(X[N], refs[N])
     J += ca.mtimes([eN.T, ca.DM(P), eN])
     nlp = {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}
-    return _ocp(blocks, nlp, step, N, nF, P, None, box, None)
+    return _ocp(blocks, nlp, step, N, nF, P, None, box, None, slice(n_ref, n_ref + 2) if current else None)
 
 
 def _ocp(

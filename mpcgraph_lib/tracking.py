@@ -22,6 +22,11 @@ Recovery (:attr:`~mpcgraph_lib.trajectory.TrajectoryConfig.replan_error`): when 
 farther than this from the reference point of the current time, the path is planned again from
 where the vessel is, through the policy's route from the best node containing it, leaving along
 its heading at its speed; ``None`` keeps the first plan whatever happens.
+
+In a sea (:mod:`~mpcgraph_lib.sea`) the tracking NMPC does not know the current either, unless
+the scenario's ``estimate`` is ``"current"``: then it is a :class:`CurrentAwareTrackingMPC`,
+predicting in the current estimated by the same observer as MPC-Graph's
+(:mod:`~mpcgraph_lib.estimate`).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError, MpcGraphError
+from .estimate import CurrentEstimating, CurrentObserver
 from .mpc import MPCResult, NodeMPC, WarmStart
 from .ocp import MPCConfig, NodeOCP, transcribe_tracking
 from .simulate import Mission, Run, WarmStartedController, run_mission
@@ -44,6 +50,7 @@ from .vessels import Vessel
 __all__ = [
     "METHODS",
     "TrackingMPC",
+    "CurrentAwareTrackingMPC",
     "TrajectoryBaseline",
     "TrackingController",
     "prepare_baseline",
@@ -98,11 +105,82 @@ class TrackingMPC(NodeMPC):
         MPCResult
         """
         x = np.asarray(x, dtype=float)
+        p, switched = self._track_parameters(x, refs, warm, replanned)
+        return self._solve_parameters(x, p, warm, switched)
+
+    def _track_parameters(
+        self, x: np.ndarray, refs: np.ndarray, warm: WarmStart | None, replanned: bool
+    ) -> tuple[np.ndarray, bool]:
+        """The parameters ``[x, refs]`` (headings unwrapped to the copy nearest ``psi``) and
+        whether the sample takes a switch's iterations."""
         refs = np.array(refs, dtype=float)
         refs[:, 2] += 2 * np.pi * np.round((x[2] - refs[0, 2]) / (2 * np.pi))
-        p = np.concatenate([x, refs.ravel()])
-        switched = replanned or warm is None or warm.w is None
-        return self._solve_parameters(x, p, warm, switched)
+        return np.concatenate([x, refs.ravel()]), replanned or warm is None or warm.w is None
+
+
+class CurrentAwareTrackingMPC(CurrentEstimating, TrackingMPC):
+    """The tracking NMPC with a current estimate (``Scenario.estimate = "current"``).
+
+    Its problem is :func:`~mpcgraph_lib.ocp.transcribe_tracking` with ``current=True`` (the
+    current, map frame, m/s, after the references in ``p``), compiled under its own name; each
+    :meth:`track` first updates the observer from the warm start's observer state, as
+    :class:`~mpcgraph_lib.estimate.CurrentAwareMPC` does for MPC-Graph.
+
+    Parameters
+    ----------
+    vessel : Vessel
+        Prediction model and bounds.
+    observer : CurrentObserver
+        The observer (the plant's integrator and the gain).
+    config : MPCConfig, optional
+        Horizon, weights, solver.
+    terminal : TerminalIngredients or None, optional
+        Source of the terminal weight.
+    qp_settings : HpipmSettings or None, optional
+        HPIPM's settings for the ``sqp-hpipm`` path.
+    """
+
+    _kind = "_tracking_current"
+
+    def __init__(
+        self,
+        vessel: Vessel,
+        observer: CurrentObserver,
+        config: MPCConfig | None = None,
+        terminal: TerminalIngredients | None = None,
+        qp_settings: Any = None,
+    ) -> None:
+        self.observer = observer
+        super().__init__(vessel, config, terminal, qp_settings)
+
+    def _transcribe(self, vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None) -> NodeOCP:
+        return transcribe_tracking(vessel, config, terminal, current=True)
+
+    def track(
+        self, x: np.ndarray, refs: np.ndarray, warm: WarmStart | None = None, replanned: bool = False
+    ) -> MPCResult:
+        """Update the current estimate, then solve the tracking NMPC predicting in it.
+
+        Parameters
+        ----------
+        x : (6,) array
+            Measured state ``[x, y, psi, u, v, r]`` (m, m, rad, m/s, m/s, rad/s).
+        refs : (N+1, 6) array
+            Reference states at ``t + k dt``, same units.
+        warm : WarmStart, optional
+            The previous result's warm start (with the observer's state); ``None`` at the start.
+        replanned : bool, optional
+            The reference comes from a new plan: take the iterations of a node switch.
+
+        Returns
+        -------
+        MPCResult
+            ``current`` is the estimate used (map frame, m/s).
+        """
+        x = np.asarray(x, dtype=float)
+        est = self.observe(x, warm)
+        p, switched = self._track_parameters(x, refs, warm, replanned)
+        return self.with_estimate(self._solve_parameters(x, np.concatenate([p, est.current]), warm, switched), est)
 
 
 @dataclass(frozen=True)
@@ -118,7 +196,7 @@ class TrajectoryBaseline:
     trajectory : Trajectory
         The plan from the mission's start pose at rest.
     mpc : TrackingMPC
-        The tracking NMPC.
+        The tracking NMPC (a :class:`CurrentAwareTrackingMPC` with ``estimate = "current"``).
     plan_s : float
         Wall time of the first plan in s.
     """
@@ -160,10 +238,17 @@ def prepare_baseline(mission: Mission, config: TrajectoryConfig | None = None) -
     t0 = time.perf_counter()
     tr = plan_trajectory(pol.rects, pol.route, sc.start[:2], pol.goal, mission.vessel, cfg, start_heading=sc.start[2])
     plan_s = time.perf_counter() - t0
-    if sc.tracking is None:  # MPC-Graph's settings and terminal weight
-        mpc = TrackingMPC(mission.vessel, sc.mpc, mission.terminal)
+    # MPC-Graph's settings and terminal weight, or the baseline's own (tuned)
+    mcfg, term = (
+        (sc.mpc, mission.terminal)
+        if sc.tracking is None
+        else (sc.tracking, terminal_for(mission.vessel, sc.tracking)[0])
+    )
+    if sc.estimate == "none":
+        mpc = TrackingMPC(mission.vessel, mcfg, term)
     else:
-        mpc = TrackingMPC(mission.vessel, sc.tracking, terminal_for(mission.vessel, sc.tracking)[0])
+        observer = CurrentObserver(mission.vessel, mcfg.dt, sc.plant_substeps)
+        mpc = CurrentAwareTrackingMPC(mission.vessel, observer, mcfg, term)
     return TrajectoryBaseline(mission=mission, config=cfg, trajectory=tr, mpc=mpc, plan_s=plan_s)
 
 

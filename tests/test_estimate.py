@@ -149,7 +149,6 @@ def test_bad_estimates_are_refused():
     [
         (["--estimate", "wind"], ("--estimate", "'wind'")),
         (["--estimate", ""], ("--estimate",)),
-        (["--estimate", "current", "--method", "trajectory"], ("--estimate current", "--method trajectory")),
     ],
 )
 def test_bad_estimate_options_are_one_line_errors_and_nothing_is_written(tmp_path, capsys, cmd, extra, needles):
@@ -170,6 +169,7 @@ def test_the_estimate_option_sets_the_scenario():
     assert _controlled_scenario(plain, "mpc-graph") == scenarios.get_scenario("fully-actuated")
     none = build_parser().parse_args(["run", "--scenario", "fully-actuated", "--estimate", "none"])
     assert _controlled_scenario(none, "trajectory") == scenarios.get_scenario("fully-actuated")
+    assert _controlled_scenario(args, "trajectory").estimate == "current"  # the baseline's NMPC takes it too
     assert set(estimate.ESTIMATES) == {"none", "current"}
 
 
@@ -211,3 +211,49 @@ def test_the_run_summary_and_recording_hold_the_estimate(cross_runs, tmp_path):
 
     data = run_rrd_bytes(r, mission)
     assert b"plots/current/estimate_x" in data and b"plots/current/true_y" in data
+
+
+@pytest.fixture(scope="module")
+def baseline_cross_runs():
+    """The trajectory baseline on the fully actuated nominal mission in the cross current, unaware
+    and with the estimate."""
+    from mpcgraph_lib import tracking
+
+    out = {}
+    for est in ("none", "current"):
+        mission = simulate.prepare(_fully(sea=CROSS, estimate=est))
+        base = tracking.prepare_baseline(mission)
+        out[est] = (base, *tracking.run_method(mission, "trajectory", base, seed=0))
+    return out
+
+
+def test_the_baselines_observer_converges_and_its_nmpc_predicts_in_the_estimate(baseline_cross_runs):
+    """The baseline's tracking NMPC with ``estimate = "current"`` carries the same observer: its
+    estimate is within 5 % of the true current from 5 s on; the unaware baseline's NMPC is the
+    plain tracking NMPC of before (the problem without the current's parameters) and logs none."""
+    from mpcgraph_lib import tracking
+
+    base, r, _ = baseline_cross_runs["current"]
+    assert isinstance(base.mpc, tracking.CurrentAwareTrackingMPC)
+    N = base.mpc.config.horizon
+    assert base.mpc.ocp.current == slice(6 * (N + 2), 6 * (N + 2) + 2)
+    est = r.current_estimate
+    assert est.shape == (r.steps, 2) and np.array_equal(est[0], [0.0, 0.0])
+    err = np.linalg.norm(est - TRUTH, axis=1) / 0.25
+    k5 = int(round(5.0 / base.mission.scenario.mpc.dt))
+    assert np.all(err[k5:] <= 0.05), float(np.max(err[k5:]))
+    plain, r0, _ = baseline_cross_runs["none"]
+    assert type(plain.mpc) is tracking.TrackingMPC and plain.mpc.ocp.current is None
+    assert plain.mpc.ocp.nlp["p"].numel() == 6 * (N + 2) and r0.current_estimate is None
+
+
+def test_with_the_estimate_the_baseline_tracks_closer_in_the_cross_current(baseline_cross_runs):
+    """Both baselines reach the goal; once the observer has converged (from 5 s on) the one with
+    the estimate stays nearer its plan: mean tracking error at most a quarter of the unaware
+    one's (measured: 0.05 m against 0.37 m), and it re-plans no more often."""
+    (base, r0, c0), (_, r1, c1) = baseline_cross_runs["none"], baseline_cross_runs["current"]
+    assert r0.success and r1.success
+    k5 = int(round(5.0 / base.mission.scenario.mpc.dt))
+    e0, e1 = np.mean(c0.tracking_error[k5:]), np.mean(c1.tracking_error[k5:])
+    assert e1 <= 0.25 * e0, (e0, e1)
+    assert c1.replans <= c0.replans
