@@ -209,7 +209,12 @@ class NodeMPC:
         self._rollout = NumpyFunction(self.ocp.rollout)  # the warm start's roll-out, compiled
         self.P, self.alpha = self.ocp.P, self.ocp.alpha
         self.solver_name = cfg.solver
-        self._paths = {"sqp-hpipm": self._solve_sqp_hpipm, "rti": self._solve_rti, "ipopt": self._solve_ipopt}
+        self._paths = {
+            "sqp-hpipm": self._solve_sqp_hpipm,
+            "rti": self._solve_rti,
+            "ipopt": self._solve_ipopt,
+            "fatrop": self._solve_fatrop,
+        }
         # the entries of w an SQP step's size is measured on (states and thrusts, not slacks)
         self._xf = np.sort(np.concatenate([self.ocp.x_idx.ravel(), self.ocp.F_idx.ravel()]))
         # flat index maps of the warm-start shift: x_0, the states x_1..x_N and the thrusts in stage order
@@ -228,6 +233,9 @@ class NodeMPC:
     # -- solver construction ---------------------------------------------------------------
     def _build_ipopt(self) -> None:
         """IPOPT is built on first use (:attr:`_ipopt`)."""
+
+    def _build_fatrop(self) -> None:
+        """fatrop is built on first use (:attr:`_fatrop`)."""
 
     def _build_sqp_hpipm(self) -> None:
         """The SQP iterations in C with HPIPM called directly (:class:`~mpcgraph_lib.hpipm.HpipmStep`)."""
@@ -307,6 +315,23 @@ class NodeMPC:
         return ca.nlpsol("node_mpc", "ipopt", self.ocp.nlp, opts)
 
     @functools.cached_property
+    def _fatrop(self) -> Any:
+        """fatrop on the full NLP, its stage structure detected by CasADi from the transcription's
+        order (``x_k, F_k, slacks`` then the gap, pin and bound rows of each stage), built on first use;
+        the tolerance and iteration limit of :attr:`_ipopt`."""
+        import casadi as ca
+
+        opts = {
+            "structure_detection": "auto",
+            "equality": [bool(e) for e in self.ocp.lbg == self.ocp.ubg],
+            "expand": True,
+            "print_time": False,
+            "error_on_fail": False,
+            "fatrop": {"print_level": 0, "max_iter": 200, "tol": 1e-6, "mu_init": 1e-3},
+        }
+        return ca.nlpsol("node_mpc_fatrop", "fatrop", self.ocp.nlp, opts)
+
+    @functools.cached_property
     def _cost(self) -> Any:
         import casadi as ca
 
@@ -315,18 +340,26 @@ class NodeMPC:
     # -- solver paths ------------------------------------------------------------------------
     def _solve_ipopt(self, start: _Start) -> _Solution:
         """The full NLP solved to convergence by IPOPT, warm-started (primal and, if given, dual)."""
+        return self._solve_nlp(self._ipopt, "ipopt", start)
+
+    def _solve_fatrop(self, start: _Start) -> _Solution:
+        """The full NLP solved to convergence by fatrop, warm-started (primal and, if given, dual)."""
+        return self._solve_nlp(self._fatrop, "fatrop", start)
+
+    def _solve_nlp(self, solver: Any, label: str, start: _Start) -> _Solution:
+        """The full NLP solved by a CasADi ``nlpsol`` from the start (its multipliers when given)."""
         ocp = self.ocp
         args = dict(x0=start.w0, p=start.p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
         if start.lam_x is not None and start.lam_g is not None:
             args.update(lam_x0=start.lam_x, lam_g0=start.lam_g)
-        sol = self._ipopt(**args)
-        stats = self._ipopt.stats()
+        sol = solver(**args)
+        stats = solver.stats()
         return _Solution(
             w=np.array(sol["x"]).ravel(),
             lam_x=np.array(sol["lam_x"]).ravel(),
             lam_g=np.array(sol["lam_g"]).ravel(),
             success=bool(stats.get("success", False)),
-            status=f"ipopt {stats.get('return_status', '')}",
+            status=f"{label} {stats.get('return_status', '')}",
             iterations=int(stats.get("iter_count", 0)),
         )
 

@@ -41,7 +41,7 @@ __all__ = ["MPCConfig", "NodeOCP", "SOLVERS", "transcribe", "transcribe_tracking
 
 #: Solver configurations understood by :class:`~mpcgraph_lib.mpc.NodeMPC` (a new solver path
 #: adds its name here and its ``_solve_<name>`` method there).
-SOLVERS = ("sqp-hpipm", "rti", "ipopt")
+SOLVERS = ("sqp-hpipm", "rti", "ipopt", "fatrop")
 
 
 @dataclass(frozen=True)
@@ -91,8 +91,10 @@ class MPCConfig:
         :mod:`~mpcgraph_lib.hpipm`; needs a C compiler; a QP the fast HPIPM mode does not
         solve goes to its robust mode, a failed one to IPOPT), ``"rti"`` (the same iterations
         with the QP through CasADi's HPIPM plugin, linearisation compiled to C when a compiler
-        is found; a sample whose QP fails is rescued by solving the full NLP with IPOPT) or
-        ``"ipopt"`` (the full NLP solved to convergence, warm-started).
+        is found; a sample whose QP fails is rescued by solving the full NLP with IPOPT),
+        ``"ipopt"`` (the full NLP solved to convergence, warm-started) or ``"fatrop"`` (the
+        same NLP to convergence by fatrop, the structure-exploiting interior-point solver in
+        the pinned CasADi, which finds the stages itself; warm-started from the shifted plan).
     """
 
     horizon: int = 20

@@ -58,6 +58,31 @@ def test_iterated_sqp_reaches_the_ipopt_optimum(name, solver):
             assert np.max(np.abs(a.X - b.X)) <= 2e-4, (k, np.max(np.abs(a.X - b.X)))
 
 
+def test_fatrop_reaches_the_ipopt_optimum():
+    """The ``fatrop`` path (the structure-exploiting interior-point solver in the pinned CasADi,
+    the stages detected from the transcription) solves the same NLP as IPOPT: on the first
+    seconds of the fully actuated nominal mission, each warm-started from its own previous plan,
+    the optimal costs agree to 1e-3 relative (the two solvers' tolerances are not the same
+    measure; measured median 2e-5 over the whole mission) and the thrusts to 1 % of their range."""
+    mission = simulate.prepare(scenarios.get_scenario("fully-actuated"))
+    pol = mission.policy
+    run = simulate.run_mission(mission, t_max=2.0, record_predictions=False)
+    cfg = mission.scenario.mpc
+    fatrop = NodeMPC(mission.vessel, dataclasses.replace(cfg, solver="fatrop"), mission.terminal)
+    ipopt = NodeMPC(mission.vessel, dataclasses.replace(cfg, solver="ipopt"), mission.terminal)
+    span = mission.vessel.bounds.F_max - mission.vessel.bounds.F_min
+    warm_f = warm_i = None
+    for k, (x, node) in enumerate(zip(run.X[:-1:4], run.node[::4])):
+        args = (x, pol.rects[node], pol.ref[node], float(pol.heading[node]))
+        a, b = fatrop.solve(*args, warm=warm_f), ipopt.solve(*args, warm=warm_i)
+        warm_f, warm_i = a.warm, b.warm
+        assert a.success and b.success, (k, a.status, b.status)
+        assert a.status.startswith("fatrop") and a.iterations > 0
+        J_f, J_i = _cost(fatrop, a.warm), _cost(ipopt, b.warm)
+        assert abs(J_f - J_i) <= 1e-3 * abs(J_i), (k, J_f, J_i)
+        assert np.max(np.abs(a.U - b.U)) <= 1e-2 * span, (k, np.max(np.abs(a.U - b.U)))
+
+
 def _pushed_out(mission, node: int) -> tuple[np.ndarray, tuple]:
     """A state 1 cm inside the east side of a node's tightened rectangle, sailing east at 0.4 m/s:
     its next positions must leave it, so the plan's slacks are active."""
