@@ -185,16 +185,41 @@ class CurrentEstimating:
     before their NMPC class: a solve first updates the estimate from the warm start's observer
     state (:meth:`observe`), and the result's warm start carries the estimate, the measured
     state and the commanded thrust (:meth:`with_estimate`, :meth:`fallback`).  The class using
-    it sets :attr:`observer` and has a prediction model with the current as its parameters
+    it is built as ``Class(vessel, observer, config, terminal, qp_settings)`` (the NMPC's own
+    arguments after the observer) and has a prediction model with the current as its parameters
     ``p[ocp.current]``.
+
+    Parameters
+    ----------
+    vessel : Vessel
+        Prediction model and bounds.
+    observer : CurrentObserver
+        The observer (the plant's integrator and the gain).
+    config : MPCConfig, optional
+        Horizon, weights, solver.
+    terminal : TerminalIngredients or None, optional
+        The NMPC's terminal ingredients.
+    qp_settings : HpipmSettings or None, optional
+        HPIPM's settings for the ``sqp-hpipm`` path.
 
     Attributes
     ----------
     observer : CurrentObserver
-        The observer (the plant's integrator and the gain).
+        The observer.
     """
 
     observer: CurrentObserver
+
+    def __init__(
+        self,
+        vessel: Vessel,
+        observer: CurrentObserver,
+        config: MPCConfig | None = None,
+        terminal: TerminalIngredients | None = None,
+        qp_settings: Any = None,
+    ) -> None:
+        self.observer = observer
+        super().__init__(vessel, config, terminal, qp_settings)  # type: ignore[call-arg]
 
     def observe(self, x: np.ndarray, warm: WarmStart | None) -> ObserverState:
         """The current estimate at the measured state ``x``, updated from the run's observer state.
@@ -301,17 +326,6 @@ class CurrentAwareMPC(CurrentEstimating, NodeMPC):
     """
 
     _kind = "_current"
-
-    def __init__(
-        self,
-        vessel: Vessel,
-        observer: CurrentObserver,
-        config: MPCConfig | None = None,
-        terminal: TerminalIngredients | None = None,
-        qp_settings: Any = None,
-    ) -> None:
-        self.observer = observer
-        super().__init__(vessel, config, terminal, qp_settings)
 
     def _transcribe(self, vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None) -> NodeOCP:
         return transcribe(vessel, config, terminal, current=True)

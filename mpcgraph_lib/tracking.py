@@ -142,17 +142,6 @@ class CurrentAwareTrackingMPC(CurrentEstimating, TrackingMPC):
 
     _kind = "_tracking_current"
 
-    def __init__(
-        self,
-        vessel: Vessel,
-        observer: CurrentObserver,
-        config: MPCConfig | None = None,
-        terminal: TerminalIngredients | None = None,
-        qp_settings: Any = None,
-    ) -> None:
-        self.observer = observer
-        super().__init__(vessel, config, terminal, qp_settings)
-
     def _transcribe(self, vessel: Vessel, config: MPCConfig, terminal: TerminalIngredients | None) -> NodeOCP:
         return transcribe_tracking(vessel, config, terminal, current=True)
 
