@@ -95,7 +95,10 @@ def _start_run(tmp_path):
     env = {**os.environ, "MPCGRAPH_CACHE": str(cache), "MPLBACKEND": "Agg"}
     cmd = [sys.executable, "-m", "mpcgraph_lib.cli", "run", "--scenario", "fully-actuated"]
     cmd += ["--out", str(tmp_path / "run"), "--no-rrd"]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a session of its own: a kill can take the run's compiler with it (killpg), as a killed job's is
+    proc = subprocess.Popen(
+        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     t0 = time.monotonic()
     while time.monotonic() - t0 < 180 and proc.poll() is None:
         if cache.is_dir() and any(p.name.startswith(".") and p.suffix == ".c" for p in cache.iterdir()):
@@ -129,7 +132,9 @@ def test_the_temporaries_of_a_killed_run_are_swept_when_the_cache_is_next_opened
     import sys
 
     proc, cache = _start_run(tmp_path)
-    proc.send_signal(signal.SIGKILL)  # no handler runs: its temporaries stay
+    # no handler runs: its temporaries stay.  The whole process group, the compiler too: a compiler
+    # left running would write its output after the sweep below (seen in CI, 2026-12-21)
+    os.killpg(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=60)
     left = _temporaries(cache)
     assert left
