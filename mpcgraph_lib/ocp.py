@@ -344,19 +344,12 @@ def transcribe(
     Qd, Rd = cfg.weights(vessel)
     P, alpha = _terminal_weight(cfg, terminal, Qd)
     use_set = alpha is not None and cfg.terminal_set
-    xs, Fs = ca.SX.sym("x", nx), ca.SX.sym("F", nF)
-    if current:
-        step = _current_step(vessel, cfg, xs, Fs)
-        p = ca.SX.sym("p", nx + 4 + 3 + 1 + 2)
-        model = (p[14:16],)
-    else:
-        step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
-        p = ca.SX.sym("p", nx + 4 + 3 + 1)
-        model = ()
+    step, p, model = _prediction_model(vessel, cfg, nx + 4 + 3 + 1, current)
     box = _SoftBox.of(vessel, cfg, p, rectangle=True)
     Q, R = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd))
     h_T = None
     if use_set:
+        xs = ca.SX.sym("x", nx)
         eT = error_state(xs, p[10:12], p[12], CASADI)
         # soft terminal region (10), active only when p[13] = 1 (goal node)
         h_T = ca.Function("terminal_row", [xs, p], [p[13] * (ca.mtimes([eT.T, ca.DM(P), eT]) - alpha)])
@@ -391,6 +384,20 @@ def transcribe(
     J += ca.mtimes([eN.T, ca.DM(P), eN])
     nlp = {"x": ca.vertcat(*blocks.w), "p": p, "f": J, "g": ca.vertcat(*blocks.g)}
     return _ocp(blocks, nlp, step, N, nF, P, alpha, box, h_T, slice(14, 16) if current else None)
+
+
+def _prediction_model(vessel: Vessel, cfg: MPCConfig, n_p: int, current: bool) -> tuple[Any, Any, tuple]:
+    """The stage step, the parameter vector and the step's extra arguments: ``step(x, F)`` on
+    ``n_p`` parameters, or, with ``current``, ``step(x, F, c)`` with the current ``c`` as two more
+    parameters ``p[n_p : n_p + 2]`` (map frame, m/s)."""
+    import casadi as ca
+
+    xs, Fs = ca.SX.sym("x", 6), ca.SX.sym("F", vessel.n_thrusters)
+    if current:
+        p = ca.SX.sym("p", n_p + 2)
+        return _current_step(vessel, cfg, xs, Fs), p, (p[n_p : n_p + 2],)
+    step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
+    return step, ca.SX.sym("p", n_p), ()
 
 
 def _current_step(vessel: Vessel, cfg: MPCConfig, xs: Any, Fs: Any) -> Any:
@@ -495,16 +502,8 @@ def transcribe_tracking(
     N, nF, nx = cfg.horizon, vessel.n_thrusters, 6
     Qd, Rd = cfg.weights(vessel)
     P, _ = _terminal_weight(cfg, terminal, Qd)
-    xs, Fs = ca.SX.sym("x", nx), ca.SX.sym("F", nF)
     n_ref = nx * (N + 2)
-    if current:
-        step = _current_step(vessel, cfg, xs, Fs)
-        p = ca.SX.sym("p", n_ref + 2)
-        model = (p[n_ref : n_ref + 2],)
-    else:
-        step = ca.Function("step", [xs, Fs], [discrete_step(vessel, xs, Fs, cfg.dt, cfg.rk4_substeps, CASADI)])
-        p = ca.SX.sym("p", n_ref)
-        model = ()
+    step, p, model = _prediction_model(vessel, cfg, n_ref, current)
     refs = [p[nx * (k + 1) : nx * (k + 2)] for k in range(N + 1)]
     Q, R = ca.diag(ca.DM(Qd)), ca.diag(ca.DM(Rd))
 
