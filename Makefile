@@ -45,7 +45,7 @@ format: $(STAMP)
 
 # the notebooks run in their short mode (MPCGRAPH_FAST=1) under nbval
 test: $(STAMP)
-	MPCGRAPH_FAST=1 MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist loadfile --nbval-lax --nbval-current-env tests notebooks
+	MPCGRAPH_FAST=1 MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist loadfile --durations=25 --nbval-lax --nbval-current-env tests notebooks
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

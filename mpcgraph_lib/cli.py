@@ -446,7 +446,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     print(
         f"{sc.name} {method}: best candidate {b['id']} ({b['successes']}/{b['runs']} at SNR {args.snr:g}, seeds from "
         f"{rec['seed_base']}): {', '.join(f'{k} {v:.4g}' if isinstance(v, float) else f'{k} {v}' for k, v in b['values'].items())}; "
-        f"{rec['budget_runs']} runs in {sum(rec['round_wall_s']):.0f} s"
+        f"{rec['budget_runs']} runs in {rec['wall_s']:.0f} s"
     )
     print(f"wrote {args.out}/tuning.json")
     return 0

@@ -315,9 +315,11 @@ def tune(scenario: Scenario, method: str, out: str | Path, settings: TuningSetti
     -------
     dict
         What ``tuning.json`` holds: the settings, the space, the budget, every candidate (its
-        values, rounds, runs, successes, median effort, seed range), the wall time of each round,
-        and ``best`` (its number, values, and the tuned scenario's ``mpc`` / ``tracking`` /
-        ``trajectory`` as text).
+        values, rounds, runs, successes, median effort, seed range, ``wall_s``: its study's wall
+        time in s added up over the invocations that ran it), ``wall_s`` (what the search cost:
+        the sum of the candidates', which a read-back keeps), ``round_wall_s`` (the wall time of
+        each round of this invocation), and ``best`` (its number, values, and the tuned
+        scenario's ``mpc`` / ``tracking`` / ``trajectory`` as text).
     """
     settings = settings or TuningSettings()
     settings.validate()
@@ -346,12 +348,14 @@ def tune(scenario: Scenario, method: str, out: str | Path, settings: TuningSetti
             done = folder / "results.csv"
             have = len(read_results(done)) if done.exists() else 0  # a resumed search: later rounds' runs
             try:
-                run_many(cfg, max(runs, have), folder, workers=settings.workers, progress=False, record="none")
+                summ = run_many(cfg, max(runs, have), folder, workers=settings.workers, progress=False, record="none")
             except MpcGraphError as exc:  # settings the planner refuses (e.g. a margin wider than the goal)
                 cands[c].update(rounds=i + 1, runs=0, successes=0, effort_median_N2s=None, refused=str(exc))
                 continue
-            cands[c].update(rounds=i + 1, **_score(folder, runs))
+            # the study's own wall time, added up over the invocations that ran its runs
+            cands[c].update(rounds=i + 1, wall_s=float(summ["wall_s"]), **_score(folder, runs))
         record["round_wall_s"].append(time.perf_counter() - t0)
+        record["wall_s"] = sum(cands[c].get("wall_s", 0.0) for c in range(len(cands)))
         alive.sort(key=lambda c: (-cands[c]["successes"], _none_last(cands[c]["effort_median_N2s"]), c))
         if i + 1 < settings.rounds:
             alive = alive[: _kept(settings, i + 1)]

@@ -36,6 +36,11 @@ def test_both_methods_spend_the_same_budget_and_every_run_is_counted(searches):
         best = record["best"]
         assert record["candidates"][best["id"]]["rounds"] == 2 and best["runs"] == 2
         assert len(record["round_wall_s"]) == TINY.rounds
+        # what the search cost: its candidates' studies' wall time, each read from its summary
+        for c in record["candidates"]:
+            summary = json.loads((folder / f"cand_{c['id']:02d}" / "summary.json").read_text())
+            assert c["wall_s"] == summary["wall_s"] > 0
+        assert record["wall_s"] == pytest.approx(sum(c["wall_s"] for c in record["candidates"]))
         drawn = json.loads((folder / "cand_01" / "summary.json").read_text())  # the study names its settings
         if method == "trajectory":
             assert drawn["tracking"]["horizon"] == record["candidates"][1]["values"]["horizon"]
@@ -70,6 +75,7 @@ def test_a_finished_search_is_read_back_without_running_again(searches):
     before = {p: p.read_bytes() for p in folder.glob("cand_*/results.csv")}
     again = tuning.tune(SC, "mpc-graph", folder, TINY)
     assert again["candidates"] == json.loads(json.dumps(record["candidates"]))
+    assert again["wall_s"] == record["wall_s"]  # the cost is the search's, not the read-back's
     assert {p: p.read_bytes() for p in folder.glob("cand_*/results.csv")} == before  # no run added
 
 
