@@ -389,7 +389,7 @@ class CurrentAwareMPC(CurrentEstimating, NodeMPC):
 
 
 def estimate_summary(
-    estimate: str, observer: CurrentObserver | None = None, series: np.ndarray | None = None
+    estimate: str, observer: CurrentObserver | None = None, series: np.ndarray | None = None, tau: float = OBSERVER_TAU
 ) -> dict[str, Any]:
     """The ``estimate`` section of a ``summary.json``.
 
@@ -398,11 +398,14 @@ def estimate_summary(
     estimate : str
         The scenario's estimate (:data:`ESTIMATES`).
     observer : CurrentObserver or None, optional
-        The mission's observer (its gain and time constant are recorded); ``None``: the time
-        constant :func:`~mpcgraph_lib.simulate.prepare` gives it (:data:`OBSERVER_TAU`).
+        The mission's observer (its gain and time constant are recorded); ``None``: only
+        ``tau`` is.
     series : (K, 2) ndarray or None, optional
         A run's estimates (:attr:`~mpcgraph_lib.simulate.Run.current_estimate`, map frame, m/s):
         the last finite one is recorded as ``final_current_m_s``.
+    tau : float, optional
+        Without ``observer``: the time constant in s of the observer the scenario's missions
+        get (its ``observer_tau``).
 
     Returns
     -------
@@ -416,7 +419,7 @@ def estimate_summary(
         if observer is not None:
             out |= {"tau_s": observer.tau, "gain": observer.gain, "max_speed_m_s": observer.max_speed}
         else:  # a study's summary: the observer that prepare builds
-            out["tau_s"] = OBSERVER_TAU
+            out["tau_s"] = float(tau)
         if series is not None:
             finite = series[np.all(np.isfinite(series), axis=1)]
             out["final_current_m_s"] = finite[-1].tolist() if len(finite) else None

@@ -135,9 +135,8 @@ class StudyConfig:
 
         sc = self.scenario
         settings = {f.name: repr(getattr(sc, f.name)) for f in fields(sc) if f.name not in _NOT_SETTINGS}
-        for name, before in _ADDED_LATER.items():  # as every study had it before the field existed
-            if getattr(sc, name) == before:
-                del settings[name]
+        for name in _without_effect(sc):  # as every study had it before the field existed, or idle
+            del settings[name]
         return {
             "identity_form": IDENTITY_FORM,
             "scenario": sc.name,
@@ -206,14 +205,28 @@ IDENTITY_FORM = 2
 _NOT_SETTINGS = ("description", "map", "vessel")
 #: Scenario fields added after identity form 2, with the value every study had before: at that
 #: value they are left out of the identity, so that the studies written before still resume.
-_ADDED_LATER: dict[str, Any] = {"footprint": "centre", "sea": None, "tracking": None, "estimate": "none"}
+_ADDED_LATER: dict[str, Any] = {
+    "footprint": "centre",
+    "sea": None,
+    "tracking": None,
+    "estimate": "none",
+    "observer_tau": 1.0,
+}
+
+
+def _without_effect(sc: Scenario) -> list[str]:
+    """The scenario's fields left out of its identity: those of :data:`_ADDED_LATER` at the value
+    every study had before they existed, and the observer's time constant without the observer."""
+    names = [name for name, before in _ADDED_LATER.items() if getattr(sc, name) == before]
+    if sc.estimate == "none" and "observer_tau" not in names:
+        names.append("observer_tau")
+    return names
 
 
 def _repr_before_added_fields(sc: Scenario) -> str:
     """``repr(sc)`` as it read before the fields of :data:`_ADDED_LATER` (at their old value) existed."""
-    kept = (
-        f for f in fields(sc) if f.repr and not (f.name in _ADDED_LATER and getattr(sc, f.name) == _ADDED_LATER[f.name])
-    )
+    idle = _without_effect(sc)
+    kept = (f for f in fields(sc) if f.repr and f.name not in idle)
     return f"{type(sc).__qualname__}({', '.join(f'{f.name}={getattr(sc, f.name)!r}' for f in kept)})"
 
 
@@ -749,7 +762,7 @@ def summarize(
         "graph_seed": sc.graph_seed,
         "footprint": footprint_summary(sc),
         "sea": sea_summary(sc.sea),
-        "estimate": estimate_summary(sc.estimate),
+        "estimate": estimate_summary(sc.estimate, tau=sc.observer_tau),
         "snr": cfg.snr,
         "snr_db": cfg.snr_db,
         "saturation_N": cfg.scenario.saturation,

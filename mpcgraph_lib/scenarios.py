@@ -21,6 +21,7 @@ names.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -99,6 +100,12 @@ class Scenario:
         What the NMPC knows of the sea (:mod:`~mpcgraph_lib.estimate`): ``"none"`` (the
         paper's setting, the default: unaware) or ``"current"`` (a current observer feeding
         the NMPC's prediction model).
+    observer_tau : float
+        Time constant in s of that observer (:class:`~mpcgraph_lib.estimate.CurrentObserver`),
+        chosen by measurement for each built-in vessel (``docs/decisions.md``): 1 s, the
+        default, for the fully actuated vessel; 10 s for the differential one, whose estimate
+        the thrust noise otherwise swamps.  Without the estimate it acts on nothing and is no
+        part of a study's identity.
     description : str
         Free text.
     """
@@ -121,6 +128,7 @@ class Scenario:
     sea: Sea | None = None
     tracking: MPCConfig | None = None
     estimate: str = "none"
+    observer_tau: float = 1.0
     description: str = ""
 
     def __post_init__(self) -> None:
@@ -131,6 +139,12 @@ class Scenario:
             from .estimate import check_estimate
 
             check_estimate(self.estimate)
+        if not (
+            isinstance(self.observer_tau, (int, float)) and math.isfinite(self.observer_tau) and self.observer_tau > 0
+        ):
+            raise ConfigError(
+                f"observer_tau must be a positive number of s, got {self.observer_tau!r}", arguments=("observer_tau",)
+            )
         if self.sea is not None and not isinstance(self.sea, Sea):
             raise ConfigError(f"sea must be a Sea or None, got {self.sea!r}", arguments=("sea",))
         if self.tracking is not None and not (isinstance(self.tracking, MPCConfig) and self.tracking.dt == self.mpc.dt):
@@ -176,6 +190,9 @@ SCENARIOS: dict[str, Scenario] = {
             margin=(0.4, 0.01, 0.02),
         ),
         t_max=600.0,
+        # the current observer's time constant: at 1 s the thrust noise swamps its estimate
+        # (measured on tuning seeds, docs/decisions.md)
+        observer_tau=10.0,
         # the baseline's reference speed: 1.2 m/s as in the arena (0.8 u_max there); at 2.4 m/s
         # the differential hull cannot follow the harbour's bends (see docs/decisions.md)
         trajectory=TrajectoryConfig(speed_fraction=0.4, replan_error=2.0),

@@ -297,7 +297,9 @@ def prepare(scenario: Scenario) -> Mission:
     if scenario.estimate == "none":
         mpc = NodeMPC(v, scenario.mpc, term)
     else:
-        mpc = CurrentAwareMPC(v, CurrentObserver(v, scenario.mpc.dt, scenario.plant_substeps), scenario.mpc, term)
+        mpc = CurrentAwareMPC(
+            v, CurrentObserver(v, scenario.mpc.dt, scenario.plant_substeps, scenario.observer_tau), scenario.mpc, term
+        )
     plant = NumpyFunction(plant_function(v, scenario.mpc.dt, scenario.plant_substeps))
     sea = None if scenario.sea is None else SeaPlant(v, scenario.sea, scenario.mpc.dt, scenario.plant_substeps)
     return Mission(

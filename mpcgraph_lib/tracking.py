@@ -236,7 +236,7 @@ def prepare_baseline(mission: Mission, config: TrajectoryConfig | None = None) -
     if sc.estimate == "none":
         mpc = TrackingMPC(mission.vessel, mcfg, term)
     else:
-        observer = CurrentObserver(mission.vessel, mcfg.dt, sc.plant_substeps)
+        observer = CurrentObserver(mission.vessel, mcfg.dt, sc.plant_substeps, sc.observer_tau)
         mpc = CurrentAwareTrackingMPC(mission.vessel, observer, mcfg, term)
     return TrajectoryBaseline(mission=mission, config=cfg, trajectory=tr, mpc=mpc, plan_s=plan_s)
 

@@ -257,3 +257,31 @@ def test_with_the_estimate_the_baseline_tracks_closer_in_the_cross_current(basel
     e0, e1 = np.mean(c0.tracking_error[k5:]), np.mean(c1.tracking_error[k5:])
     assert e1 <= 0.25 * e0, (e0, e1)
     assert c1.replans <= c0.replans
+
+
+def test_the_observers_time_constant_is_the_scenarios_and_names_only_the_studies_it_acts_in():
+    """``Scenario.observer_tau`` reaches both methods' observers (the fully actuated scenarios
+    1 s, the differential one 10 s: measured on tuning seeds, ``docs/decisions.md``); without
+    the estimate it acts on nothing and is left out of the study's identity (so the differential
+    studies recorded before it existed keep theirs), with it another value is another study;
+    a bad value is a one-line error."""
+    from mpcgraph_lib import tracking
+
+    for name, tau in (("fully-actuated", 1.0), ("halifax-fully-actuated", 1.0), ("differential", 10.0)):
+        sc = dataclasses.replace(scenarios.get_scenario(name), estimate="current")
+        assert sc.observer_tau == tau
+        mission = simulate.prepare(sc)
+        assert mission.mpc.observer.tau == tau
+        if name == "fully-actuated":
+            assert tracking.prepare_baseline(mission).mpc.observer.tau == tau
+    diff = scenarios.get_scenario("differential")
+    ident = montecarlo.StudyConfig(diff, snr=1.0).identity()
+    assert "observer_tau" not in ident["scenario_settings"]
+    assert montecarlo.StudyConfig(dataclasses.replace(diff, observer_tau=1.0), snr=1.0).identity() == ident
+    aware = dataclasses.replace(diff, estimate="current")
+    other = dataclasses.replace(aware, observer_tau=3.0)
+    assert montecarlo.StudyConfig(aware, snr=1.0).identity() != montecarlo.StudyConfig(other, snr=1.0).identity()
+    for bad in (0.0, -1.0, math.inf, "slow"):
+        with pytest.raises(ConfigError, match="observer_tau must be a positive number") as err:
+            dataclasses.replace(aware, observer_tau=bad)
+        assert "\n" not in str(err.value)
