@@ -52,6 +52,7 @@ __all__ = [
     "CurrentEstimating",
     "CurrentAwareMPC",
     "check_estimate",
+    "check_observer_tau",
     "estimate_summary",
 ]
 
@@ -79,6 +80,30 @@ def check_estimate(estimate: Any) -> str:
         For any other value (one line, naming ``estimate``).
     """
     return check_choice("estimate", estimate, ESTIMATES)
+
+
+def check_observer_tau(tau: Any, name: str = "observer_tau") -> float:
+    """The observer's time constant, checked.
+
+    Parameters
+    ----------
+    tau : float
+        Time constant in s; a positive, finite number.
+    name : str, optional
+        The setting's name in the error message.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ConfigError
+        For anything else (one line, naming the setting).
+    """
+    if not (isinstance(tau, (int, float)) and not isinstance(tau, bool) and math.isfinite(tau) and tau > 0):
+        raise ConfigError(f"{name} must be a positive number of s, got {tau!r}", arguments=(name,))
+    return float(tau)
 
 
 @dataclass(frozen=True)
@@ -126,9 +151,7 @@ class CurrentObserver:
         from .codegen import NumpyFunction
         from .sea import sea_derivative
 
-        if not (math.isfinite(tau) and tau > 0):
-            raise ConfigError(f"observer tau must be a positive number of s, got {tau!r}", arguments=("tau",))
-        self.vessel, self.dt, self.tau = vessel, float(dt), float(tau)
+        self.vessel, self.dt, self.tau = vessel, float(dt), check_observer_tau(tau, "tau")
         self.gain = 1.0 - math.exp(-self.dt / self.tau)
         self.max_speed = float(vessel.bounds.u_max if max_speed is None else max_speed)
         xs, Fs, cs = ca.SX.sym("x", 6), ca.SX.sym("F", vessel.n_thrusters), ca.SX.sym("c", 2)

@@ -21,7 +21,6 @@ names.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -135,16 +134,11 @@ class Scenario:
         from .footprint import check_footprint
 
         check_footprint(self.footprint)
-        if self.estimate != "none":
-            from .estimate import check_estimate
+        from .estimate import check_estimate, check_observer_tau
 
+        if self.estimate != "none":
             check_estimate(self.estimate)
-        if not (
-            isinstance(self.observer_tau, (int, float)) and math.isfinite(self.observer_tau) and self.observer_tau > 0
-        ):
-            raise ConfigError(
-                f"observer_tau must be a positive number of s, got {self.observer_tau!r}", arguments=("observer_tau",)
-            )
+        check_observer_tau(self.observer_tau)
         if self.sea is not None and not isinstance(self.sea, Sea):
             raise ConfigError(f"sea must be a Sea or None, got {self.sea!r}", arguments=("sea",))
         if self.tracking is not None and not (isinstance(self.tracking, MPCConfig) and self.tracking.dt == self.mpc.dt):
