@@ -501,12 +501,16 @@ def _recording_to_view(file: str, run: int | None) -> Path:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import notebook_paths, run_notebooks
+    from .reproduce import NotebookOutputsMissing, notebook_paths, run_notebooks
 
     if not notebook_paths():
         raise ConfigError("no notebooks found (run from a clone of the repository)")
     only = None if args.only is None else [n.strip() for n in args.only.split(",")]
-    times = run_notebooks(fast=args.fast, studies=args.fast or args.studies or only is not None, only=only)
+    try:
+        times = run_notebooks(fast=args.fast, studies=args.fast or args.studies or only is not None, only=only)
+    except NotebookOutputsMissing as exc:  # a failure of the work (exit 1), not of the input
+        print(f"mpcgraph reproduce: error: {exc}", file=sys.stderr)
+        return 1
     print(f"ran {len(times)} notebooks in {sum(t for _, t in times):.0f} s")
     return 0
 

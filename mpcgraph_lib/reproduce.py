@@ -35,6 +35,9 @@ __all__ = [
     "run_notebooks",
     "notebook_paths",
     "NotebooksInterrupted",
+    "NotebookOutputsMissing",
+    "OUTPUTS",
+    "missing_outputs",
 ]
 
 #: Seconds the kernel gets to end an interrupted cell before it is shut down.
@@ -49,6 +52,100 @@ class NotebooksInterrupted(Interrupted):
     signum : int
         The signal (``signal.SIGINT``, ``SIGTERM`` or ``SIGHUP``).
     """
+
+
+class NotebookOutputsMissing(RuntimeError):
+    """A notebook ran without an error but did not write every file of :data:`OUTPUTS`.
+
+    Parameters
+    ----------
+    notebook : str
+        The notebook's file name.
+    missing : list of str
+        One entry per file: its name and what is wrong with it (:func:`missing_outputs`).
+    """
+
+    def __init__(self, notebook: str, missing: list[str]) -> None:
+        super().__init__(f"{notebook} did not write {len(missing)} of its files: {'; '.join(missing)}")
+        self.notebook = notebook
+        self.missing = list(missing)
+
+
+#: Every file each notebook writes to ``S.figures``, by notebook (the file name's stem);
+#: :func:`run_notebooks` and the notebook tests check them after the notebook's last cell.
+OUTPUTS: dict[str, tuple[str, ...]] = {
+    "01_vessel_models": ("fig01_frames.png",),
+    "02_neighborhood_graph": (
+        "fig02_node_generation.png",
+        "fig03_edge_cost.png",
+        "fig07a_graph.png",
+        "fig07b_route.png",
+        "fig09a_map.png",
+        "fig09b_graph.png",
+        "fig09c_route.png",
+        "node_counts.png",
+    ),
+    "03_terminal_ingredients": ("terminal_region.png", "terminal_decay.png"),
+    "04_fully_actuated_nominal": ("fig07c_trajectory.png", "fig07d_forces.png", "fig07e_speeds.png"),
+    "05_fully_actuated_monte_carlo": ("fig08a_mc_trajectories.png", "fig08b_noisy_vs_nominal.png", "fig08c_forces.png"),
+    "06_differential_pearl_harbor": ("fig09d_trajectory.png", "fig09e_forces.png", "fig09f_speeds.png"),
+    "07_differential_monte_carlo": ("fig10a_mc_trajectories.png", "fig10b_noisy_vs_nominal.png", "fig10c_forces.png"),
+    "08_robustness_curves": ("robustness_snr.png", "robustness_snr.md"),
+    "09_your_own_harbour": (
+        "harbour_components.png",
+        "harbour_repaired.png",
+        "harbour_route.png",
+        "harbour_nominal.png",
+        "harbour_study.png",
+    ),
+    "10_trajectory_baseline": ("baseline_success_vs_snr.png", "baseline_comparison.md"),
+    "11_results": ("results.md",),
+    "12_currents_and_wind": (
+        "sea_observer.png",
+        "sea_success_vs_current.png",
+        "sea_comparison.md",
+        "sea_drift_run.png",
+    ),
+}
+
+#: A figure smaller than this (bytes) is taken for an empty plot.
+MIN_PNG_BYTES = 10_000
+_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def missing_outputs(notebook: str, figures: Path, since: float) -> list[str]:
+    """What is wrong with the files a notebook run had to write (empty: nothing).
+
+    Parameters
+    ----------
+    notebook : str
+        The notebook's stem (``"05_fully_actuated_monte_carlo"``); one not in :data:`OUTPUTS` writes none.
+    figures : pathlib.Path
+        The folder it wrote to (``S.figures``).
+    since : float
+        When the run started (``time.time()``, s since the epoch): an older file is left over
+        from an earlier run.
+
+    Returns
+    -------
+    list of str
+        ``"name (not written)"``, ``"name (written before this run)"``, ``"name (not a PNG of
+        at least 10 kB)"`` or ``"name (empty)"``, in the order of :data:`OUTPUTS`.
+    """
+    problems = []
+    for name in OUTPUTS.get(notebook, ()):
+        f = Path(figures) / name
+        if not f.is_file():
+            problems.append(f"{name} (not written)")
+            continue
+        st = f.stat()
+        if st.st_mtime < since - 1.0:  # 1 s: the coarsest file-time resolution in use
+            problems.append(f"{name} (written before this run)")
+        elif f.suffix == ".png" and (st.st_size < MIN_PNG_BYTES or f.read_bytes()[:8] != _PNG_MAGIC):
+            problems.append(f"{name} (not a PNG of at least {MIN_PNG_BYTES // 1000} kB)")
+        elif st.st_size == 0:
+            problems.append(f"{name} (empty)")
+    return problems
 
 
 #: Notebooks that go beyond the paper with thousands of extra missions in full mode (robustness
@@ -225,6 +322,9 @@ def run_notebooks(
     ------
     ConfigError
         A number in ``only`` that no notebook has.
+    NotebookOutputsMissing
+        A notebook ran but did not write every file :data:`OUTPUTS` names for it (in full
+        mode the notebook is then not written either).
     NotebooksInterrupted
         SIGINT, SIGTERM or SIGHUP (each unless ignored when the run starts): the running cell
         is interrupted, the kernel shut down, and the notebook that was running is not
@@ -254,7 +354,7 @@ def run_notebooks(
         paths = [p for p in paths if p.name[:2] in only]
     watched = tuple(s for s in STOP_SIGNALS if signal.getsignal(s) is not signal.SIG_IGN)
     for path in paths:
-        t0 = time.perf_counter()
+        t0, started = time.perf_counter(), time.time()
         with signals_interrupt(NotebooksInterrupted, watched):
             nb = nbformat.read(path, as_version=4)
             client = _streaming_client(nb, path, timeout, stream or sys.stderr, watched)
@@ -266,6 +366,9 @@ def run_notebooks(
                 raise
             if client.stopped_by is not None:  # the signal came as the last cell ended
                 raise NotebooksInterrupted(client.stopped_by)
+            missing = missing_outputs(path.stem, notebook_settings().figures, started)
+            if missing:
+                raise NotebookOutputsMissing(path.name, missing)
             if not fast:
                 write_text_atomic(path, nbformat.writes(nb))
         times.append((path.name, time.perf_counter() - t0))

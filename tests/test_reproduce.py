@@ -1,55 +1,24 @@
-"""``mpcgraph reproduce --fast``: every notebook runs in its short mode and writes every figure.
+"""``mpcgraph reproduce``: the notebooks run in order, stream their progress, and write every figure.
 
-The notebooks are executed by :func:`mpcgraph_lib.reproduce.run_notebooks` with the figures and
-recordings redirected to temporary folders, so the repository's ``figures/`` and
-``recordings/`` (and any Monte Carlo study in it) are never touched; in the short mode the
-notebooks themselves must not be rewritten.
+The real notebooks run once in the test suite, under nbval (``make test`` collects
+``notebooks/``), and ``notebooks/conftest.py`` checks there, after each notebook, the files
+:data:`mpcgraph_lib.reproduce.OUTPUTS` names for it, as :func:`~mpcgraph_lib.reproduce.run_notebooks`
+does; the tests here run :func:`~mpcgraph_lib.reproduce.run_notebooks` on tiny notebooks with
+the figures and recordings redirected to temporary folders, so the repository's ``figures/``
+and ``recordings/`` are never touched.
 """
 
 from __future__ import annotations
 
+import io
+import os
 import re
+import subprocess
+import sys
 
 import pytest
 
 from mpcgraph_lib import reproduce
-
-#: Every file the notebooks write to ``S.figures``, by notebook.
-EXPECTED = {
-    "01_vessel_models": ["fig01_frames.png"],
-    "02_neighborhood_graph": [
-        "fig02_node_generation.png",
-        "fig03_edge_cost.png",
-        "fig07a_graph.png",
-        "fig07b_route.png",
-        "fig09a_map.png",
-        "fig09b_graph.png",
-        "fig09c_route.png",
-        "node_counts.png",
-    ],
-    "03_terminal_ingredients": ["terminal_region.png", "terminal_decay.png"],
-    "04_fully_actuated_nominal": ["fig07c_trajectory.png", "fig07d_forces.png", "fig07e_speeds.png"],
-    "05_fully_actuated_monte_carlo": ["fig08a_mc_trajectories.png", "fig08b_noisy_vs_nominal.png", "fig08c_forces.png"],
-    "06_differential_pearl_harbor": ["fig09d_trajectory.png", "fig09e_forces.png", "fig09f_speeds.png"],
-    "07_differential_monte_carlo": ["fig10a_mc_trajectories.png", "fig10b_noisy_vs_nominal.png", "fig10c_forces.png"],
-    "08_robustness_curves": ["robustness_snr.png", "robustness_snr.md"],
-    "09_your_own_harbour": [
-        "harbour_components.png",
-        "harbour_repaired.png",
-        "harbour_route.png",
-        "harbour_nominal.png",
-        "harbour_study.png",
-    ],
-    "10_trajectory_baseline": ["baseline_success_vs_snr.png", "baseline_comparison.md"],
-    "11_results": ["results.md"],
-    "12_currents_and_wind": [
-        "sea_observer.png",
-        "sea_success_vs_current.png",
-        "sea_comparison.md",
-        "sea_drift_run.png",
-    ],
-}
-PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 def test_expected_names_match_the_notebooks():
@@ -62,9 +31,9 @@ def test_expected_names_match_the_notebooks():
         src = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
         written |= set(re.findall(r"""savefig\([^)]*?["']([\w.-]+\.png)["']""", src))
         written |= set(re.findall(r"""S\.figures\s*/\s*["']([\w.-]+\.md)["']""", src))
-    expected = {name for names in EXPECTED.values() for name in names}
+    expected = {name for names in reproduce.OUTPUTS.values() for name in names}
     assert written == expected, {"not expected": sorted(written - expected), "not written": sorted(expected - written)}
-    assert {p.stem for p in reproduce.notebook_paths()} >= set(EXPECTED)
+    assert {p.stem for p in reproduce.notebook_paths()} == set(reproduce.OUTPUTS)
 
 
 def test_reproduce_leaves_the_extended_studies_to_studies():
@@ -77,40 +46,89 @@ def test_reproduce_leaves_the_extended_studies_to_studies():
     assert paper == sorted(paper) and paper[-1].stem.endswith("results")
 
 
-@pytest.mark.slow
-def test_reproduce_fast_writes_every_figure(tmp_path, monkeypatch):
-    figures, recordings = tmp_path / "figures", tmp_path / "recordings"
+_WRITES_A_FIGURE = """
+import matplotlib.pyplot as plt
+import numpy as np
+from mpcgraph_lib.reproduce import notebook_settings
+S = notebook_settings()
+fig, ax = plt.subplots()
+ax.imshow(np.random.default_rng(0).random((64, 64)))
+fig.savefig(S.figures / "fig01_frames.png")
+"""
+
+
+def _one_cell_notebook(path, source):
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell(source)]
+    nbformat.write(nb, path)
+    return path
+
+
+def test_a_notebook_that_does_not_write_its_files_fails_reproduce(tmp_path, monkeypatch, capsys):
+    """`mpcgraph reproduce` checks, after each notebook, every file OUTPUTS names for it: one
+    not written, or left from an earlier run, is a one-line error (exit 1) naming the notebook and
+    the file, and in full mode the notebook is not written; a notebook that writes them passes."""
+    from mpcgraph_lib.cli import main
+
+    figures = tmp_path / "figures"
+    path = _one_cell_notebook(tmp_path / "01_vessel_models.ipynb", "print('no figure')")
+    before = path.read_bytes()
+    monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: [path])
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(figures))
-    monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(recordings))
-    monkeypatch.setenv("MPCGRAPH_FAST", "1")  # run_notebooks sets it; monkeypatch restores it afterwards
-    monkeypatch.setenv("MPLBACKEND", "Agg")
-    before = {p: p.read_bytes() for p in reproduce.notebook_paths()}
+    monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
+    monkeypatch.setenv("MPCGRAPH_FAST", "0")
+    with pytest.raises(reproduce.NotebookOutputsMissing, match=r"fig01_frames\.png \(not written\)"):
+        reproduce.run_notebooks(fast=False, stream=io.StringIO())
+    assert path.read_bytes() == before, "a notebook that missed its figures was written"
+    figures.mkdir(exist_ok=True)
+    (figures / "fig01_frames.png").write_bytes(b"old")
+    os.utime(figures / "fig01_frames.png", (1e9, 1e9))
+    capsys.readouterr()
+    assert main(["reproduce", "--only", "01"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == (
+        "mpcgraph reproduce: error: 01_vessel_models.ipynb did not write 1 of its files: "
+        "fig01_frames.png (written before this run)"
+    ), err
+    _one_cell_notebook(path, _WRITES_A_FIGURE)
+    assert [n for n, _ in reproduce.run_notebooks(fast=True, stream=io.StringIO())] == [path.name]
+    assert reproduce.missing_outputs(path.stem, figures, since=0.0) == []
+    (figures / "fig01_frames.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    assert reproduce.missing_outputs(path.stem, figures, since=0.0) == [
+        "fig01_frames.png (not a PNG of at least 10 kB)"
+    ]
 
-    times = reproduce.run_notebooks(fast=True, timeout=1800)
 
-    assert [name for name, _ in times] == [p.name for p in before]
-    assert {p: p.read_bytes() for p in reproduce.notebook_paths()} == before, "the short mode rewrote a notebook"
-    missing, bad = [], []
-    for names in EXPECTED.values():
-        for name in names:
-            f = figures / name
-            if not f.is_file():
-                missing.append(name)
-            elif f.suffix == ".png" and (f.stat().st_size < 10_000 or f.read_bytes()[:8] != PNG_MAGIC):
-                bad.append(name)
-    assert not missing and not bad, {"missing": missing, "not a sensible PNG": bad}
-    table = (figures / "results.md").read_text()
-    assert "Table C" in table and "fully actuated" in table and "differential" in table
-    # the short-mode studies went to the temporary recordings folder, complete
-    for name in ("fully-actuated", "differential"):
-        assert (recordings / "montecarlo-fast" / name / "summary.json").is_file()
+@pytest.mark.slow
+def test_nbval_fails_a_notebook_that_does_not_write_its_figure(tmp_path):
+    """Under nbval (`make test`) the notebooks' conftest makes the same check after a notebook's
+    last cell: its test fails naming the file; with the figure written, it passes."""
+    import shutil
+
+    from mpcgraph_lib.reproduce import repository_root
+
+    folder = tmp_path / "notebooks"
+    folder.mkdir()
+    shutil.copy(repository_root() / "notebooks" / "conftest.py", folder / "conftest.py")
+    env = {**os.environ, "MPCGRAPH_FAST": "1", "MPCGRAPH_FIGURES": str(tmp_path / "figures"), "MPLBACKEND": "Agg"}
+    env["MPCGRAPH_RECORDINGS"] = str(tmp_path / "recordings")
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--nbval-lax", "--nbval-current-env"]
+    cmd += ["-p", "no:xdist", str(folder)]
+    nb = _one_cell_notebook(folder / "01_vessel_models.ipynb", "print('no figure')")
+    bad = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 1, bad.stdout + bad.stderr
+    assert "01_vessel_models.ipynb did not write 1 of its files: fig01_frames.png (not written)" in bad.stdout
+    _one_cell_notebook(nb, _WRITES_A_FIGURE)
+    good = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert good.returncode == 0, good.stdout + good.stderr
+    assert "1 passed" in good.stdout, good.stdout
 
 
 def test_reproduce_streams_cells_and_kernel_output(tmp_path, monkeypatch):
     """`mpcgraph reproduce` shows, while a notebook runs, which cell runs and what the kernel prints
     (a Monte Carlo study's progress line included), not only the notebook's time at its end."""
-    import io
-
     import nbformat
 
     nb = nbformat.v4.new_notebook()
@@ -125,9 +143,11 @@ def test_reproduce_streams_cells_and_kernel_output(tmp_path, monkeypatch):
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
     monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
     out = io.StringIO()
+    before = path.read_bytes()
     times = reproduce.run_notebooks(fast=True, stream=out)
     text = out.getvalue()
     assert [name for name, _ in times] == ["01_tiny.ipynb"]
+    assert path.read_bytes() == before, "the short mode rewrote the notebook"
     assert "01_tiny.ipynb: cell 1/2" in text and "01_tiny.ipynb: cell 2/2" in text
     assert "3/10 runs, 1.00 runs/s, ETA 7 s" in text and "done" in text
     assert text.index("cell 1/2") < text.index("3/10 runs") < text.index("cell 2/2") < text.index("done")
@@ -137,8 +157,6 @@ def test_progress_lines_reach_the_terminal_but_not_the_notebook(tmp_path, monkey
     """In full mode the executed notebook is committed: a study's progress line (drawn because
     `run_notebooks` sets MPCGRAPH_PROGRESS) shows live on the terminal, while the notebook keeps
     only the kernel's other output."""
-    import io
-
     import nbformat
 
     nb = nbformat.v4.new_notebook()
@@ -172,16 +190,10 @@ def test_progress_lines_reach_the_terminal_but_not_the_notebook(tmp_path, monkey
 
 def test_only_runs_the_named_notebooks(tmp_path, monkeypatch, capsys):
     """`mpcgraph reproduce --only 02` runs notebook 02 alone; an unknown number is one line, exit 2."""
-    import nbformat
 
     from mpcgraph_lib.cli import main
 
-    paths = []
-    for n in ("01", "02"):
-        nb = nbformat.v4.new_notebook()
-        nb.cells = [nbformat.v4.new_code_cell(f"print('notebook {n} ran')")]
-        paths.append(tmp_path / f"{n}_tiny.ipynb")
-        nbformat.write(nb, paths[-1])
+    paths = [_one_cell_notebook(tmp_path / f"{n}_tiny.ipynb", f"print('notebook {n} ran')") for n in ("01", "02")]
     monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: paths)
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
     monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
