@@ -387,6 +387,42 @@ def study_wall_times(cfg: montecarlo.StudyConfig, n: int, repeats: int = 2) -> d
 NMPC_TARGETS = {"fully-actuated": (0.25, 50.0), "differential": (0.40, 40.0)}
 
 
+def baseline_table(repeats: int) -> list[dict]:
+    """The trajectory baseline's (re-)plan on each scenario's route, timed with its speed profile's
+    passes in C (the default) and in Python (without a C compiler), one after the other here: the
+    baseline re-plans about 100 times in a noisy differential run."""
+    from mpcgraph_lib import policy, trajectory, vessels
+
+    rows = []
+    for name in VESSELS:
+        sc = scenarios.get_scenario(name)
+        m, _, g = scenarios.scenario_graph(sc)
+        pol = policy.plan(g, sc.start[:2], sc.goal, m)
+        v = vessels.load_vessel(sc.vessel)
+        cfg = trajectory.TrajectoryConfig(box_margin=sc.mpc.margin[0])
+        row: dict = {"scenario": name}
+        passes = {"python": trajectory._speed_profile_py, "c": trajectory._speed_profile}
+        for label, profile in passes.items():
+            plans, alone = [], []
+            trajectory._speed_profile = profile
+            try:
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    tr = trajectory.plan_trajectory(pol.rects, pol.route, sc.start[:2], sc.goal, v, cfg, sc.start[2])
+                    plans.append(time.perf_counter() - t0)
+                    t0 = time.perf_counter()
+                    profile(np.maximum(tr.speed, 1e-3) * 1.3, np.diff(tr.s), 0.0, 0.05, 0.03)
+                    alone.append(time.perf_counter() - t0)
+            finally:
+                trajectory._speed_profile = passes["c"]
+            row[f"plan_ms[{label}]"] = 1e3 * float(np.median(plans))
+            row[f"profile_ms[{label}]"] = 1e3 * float(np.median(alone))
+        row["samples"] = len(tr.t)
+        row["plan_speedup"] = row["plan_ms[python]"] / row["plan_ms[c]"]
+        rows.append(row)
+    return rows
+
+
 def _row(rows: list[dict], scenario: str, solver: str) -> dict:
     return next(x for x in rows if x["scenario"] == scenario and x["solver"] == solver)
 
@@ -524,6 +560,13 @@ def print_results(results: dict) -> None:
         )
     for path in RTI_PATHS:
         print(f"  two 1000-run studies with {path}: projected {mc[f'projected_two_studies_s[{path}]'] / 60:.1f} min")
+    print("\nTrajectory baseline: one plan of the route (speed profile's passes in C against Python, this process)")
+    for r in results["baseline"]:
+        print(
+            f"  {r['scenario']:16s} {r['samples']:6d} samples: plan {r['plan_ms[c]']:7.1f} ms "
+            f"(Python passes {r['plan_ms[python]']:7.1f} ms, {r['plan_speedup']:.2f}x); "
+            f"the passes alone {r['profile_ms[c]']:.2f} ms against {r['profile_ms[python]']:.2f} ms"
+        )
     print_recording(results)
     print("\nTargets (issue 14)")
     for t in results["targets"]:
@@ -561,6 +604,7 @@ def main() -> None:
         "graph": lambda: graph_table(3 if args.quick else 5),
         "montecarlo": lambda: mc_table(runs, diff_runs),
         "recording": lambda: recording_table(runs // 2, diff_runs // 5),
+        "baseline": lambda: baseline_table(3 if args.quick else 9),
     }
     only = args.only.split(",") if args.only else list(sections)
     unknown = sorted(set(only) - set(sections))

@@ -29,8 +29,10 @@ is the path's tangent and the sway-velocity reference zero.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.special import comb
@@ -267,10 +269,13 @@ def _derivative_map(h: int, order: int, duration: float) -> np.ndarray:
     return D
 
 
+@functools.cache
 def _gram(m: int) -> np.ndarray:
-    """int_0^1 b_a,m b_b,m dsig for a, b = 0..m (Bernstein products)."""
+    """int_0^1 b_a,m b_b,m dsig for a, b = 0..m (Bernstein products); computed once per degree, read-only."""
     a = np.arange(m + 1)
-    return comb(m, a)[:, None] * comb(m, a)[None, :] / comb(2 * m, a[:, None] + a[None, :]) / (2 * m + 1)
+    g = comb(m, a)[:, None] * comb(m, a)[None, :] / comb(2 * m, a[:, None] + a[None, :]) / (2 * m + 1)
+    g.flags.writeable = False
+    return g
 
 
 def shrink_boxes(boxes: np.ndarray, margin: float, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -355,8 +360,8 @@ def _bezier_qp(
                 continue
             D = _derivative_map(h, order, durations[k])
             Hk = 2 * w * durations[k] * D.T @ _gram(h - order) @ D
-            for d in range(2):
-                H[np.ix_(idx[k, :, d], idx[k, :, d])] += Hk
+            for d in range(2):  # idx[k, :, d] is the slice k*2n + d :: 2 of z
+                H[k * 2 * n + d : (k + 1) * 2 * n : 2, k * 2 * n + d : (k + 1) * 2 * n : 2] += Hk
     for d in range(2):
         eq({idx[0, 0, d]: 1.0}, float(start[d]))
         eq({idx[-1, -1, d]: 1.0}, float(goal[d]))
@@ -557,10 +562,24 @@ def _speed_profile(vmax: np.ndarray, ds: np.ndarray, speed0: float, a_acc: float
     """Speeds (m/s) at the samples: within ``vmax``, reached from ``speed0`` at acceleration ``a_acc``
     and brought to rest at the end at deceleration ``a_dec`` (m/s^2) over the sample spacings ``ds`` (m).
 
-    A forward and a backward pass over Python floats (the recurrences are sequential): ``v[i+1] =
-    min(vmax[i+1], sqrt(v[i]**2 + 2 a ds[i]))``, and the same backwards from rest.  Written as a
-    loop over ``zip`` rather than indexing the arrays element by element, for a third of the
-    time and the same floating-point operations."""
+    A forward and a backward pass (the recurrences are sequential): ``v[i+1] = min(vmax[i+1],
+    sqrt(v[i]**2 + 2 a ds[i]))``, and the same backwards from rest.  They run in C
+    (:data:`_SPEED_PROFILE_C`, compiled once, about 10x faster on a path's 10^4-10^5 samples) with the
+    floating-point operations of :func:`_speed_profile_py`, which runs without a C compiler: the
+    two give the same speeds bit for bit (tested)."""
+    c = _speed_profile_c()
+    if c is None:
+        return _speed_profile_py(vmax, ds, speed0, a_acc, a_dec)
+    caps = np.ascontiguousarray(vmax, dtype=float)
+    steps = np.ascontiguousarray(ds, dtype=float)
+    fwd, out = np.empty(len(caps)), np.empty(len(caps))
+    v0 = min(max(speed0, 0.0), float(caps[0]))
+    c(caps.ctypes.data, steps.ctypes.data, len(caps), v0, 2 * a_acc, 2 * a_dec, fwd.ctypes.data, out.ctypes.data)
+    return out
+
+
+def _speed_profile_py(vmax: np.ndarray, ds: np.ndarray, speed0: float, a_acc: float, a_dec: float) -> np.ndarray:
+    """:func:`_speed_profile` over Python floats (``prev**2`` is libm's ``pow``, as in the C code)."""
     sqrt = math.sqrt
     two_acc, two_dec = 2 * a_acc, 2 * a_dec
     caps = vmax.tolist()
@@ -578,6 +597,54 @@ def _speed_profile(vmax: np.ndarray, ds: np.ndarray, speed0: float, a_acc: float
         prev = x if x < cap else cap
         back.append(prev)
     return np.array(back[::-1])
+
+
+#: The passes of :func:`_speed_profile_py` in C.  ``prev**2`` on a Python float calls libm's
+#: ``pow(prev, 2.0)``, which may differ from ``prev * prev`` in the last bit: the C code calls
+#: the same ``pow`` through a volatile pointer (so the compiler cannot fold it into a product),
+#: and is compiled without contracting ``a * b + c`` into a fused multiply-add.
+_SPEED_PROFILE_C = r"""
+#include <math.h>
+static double (*volatile libm_pow)(double, double) = pow;
+void speed_profile(const double *caps, const double *ds, long n, double v0, double two_acc,
+                   double two_dec, double *fwd, double *out)
+{
+    double prev = v0, x;
+    long i;
+    fwd[0] = prev;
+    for (i = 1; i < n; i++) {
+        x = sqrt(libm_pow(prev, 2.0) + two_acc * ds[i - 1]);
+        prev = x < caps[i] ? x : caps[i];
+        fwd[i] = prev;
+    }
+    prev = 0.0;
+    out[n - 1] = prev;
+    for (i = n - 2; i >= 0; i--) {
+        x = sqrt(libm_pow(prev, 2.0) + two_dec * ds[i]);
+        prev = x < fwd[i] ? x : fwd[i];
+        out[i] = prev;
+    }
+}
+"""
+_SPEED_PROFILE_FN: list = []  # [the ctypes function, or None without a C compiler], loaded once per process
+
+
+def _speed_profile_c() -> Any:
+    """The compiled :data:`_SPEED_PROFILE_C` (``None`` when there is no C compiler)."""
+    if not _SPEED_PROFILE_FN:
+        import ctypes
+
+        from .codegen import compile_source
+
+        so = compile_source("speed_profile", _SPEED_PROFILE_C, ("-O1", "-ffp-contract=off"))
+        fn = None
+        if so is not None:
+            fn = ctypes.CDLL(str(so)).speed_profile
+            fn.restype = None
+            fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long] + [ctypes.c_double] * 3
+            fn.argtypes += [ctypes.c_void_p, ctypes.c_void_p]
+        _SPEED_PROFILE_FN.append(fn)
+    return _SPEED_PROFILE_FN[0]
 
 
 def plan_trajectory(

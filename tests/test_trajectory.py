@@ -81,6 +81,25 @@ def test_timing_respects_speed_yaw_rate_and_acceleration(planned):
     assert tr.duration > tr.length / b.u_max
 
 
+def test_compiled_speed_profile_is_the_python_one_bit_for_bit(planned):
+    """The speed profile's passes run in C; on the plan's own samples and on random ones (caps
+    that bind and that do not, a start in motion, at rest or faster than its cap) they give the
+    Python passes' speeds exactly, and those speeds keep to the caps and the accelerations."""
+    assert trajectory._speed_profile_c() is not None, "no C compiler: the compiled passes are not tested"
+    _, _, _, v, tr = planned
+    rng = np.random.default_rng(7)
+    cases = [(np.maximum(tr.speed, 1e-3) * 1.3, np.diff(tr.s), 0.0, 0.05, 0.03)]
+    for n in (2, 3, 50, 20_000):
+        vmax = rng.uniform(0.01, 0.4, n) * np.where(rng.random(n) < 0.1, 0.1, 1.0)
+        cases.append((vmax, rng.uniform(1e-4, 0.02, n - 1), float(rng.choice([0.0, 0.2, 5.0])), 0.08, 0.12))
+    for vmax, ds, v0, a_acc, a_dec in cases:
+        fast = trajectory._speed_profile(vmax, ds, v0, a_acc, a_dec)
+        assert np.array_equal(fast, trajectory._speed_profile_py(vmax, ds, v0, a_acc, a_dec))
+        assert np.all(fast <= vmax) and fast[-1] == 0.0 and fast[0] <= min(v0, vmax[0])
+        assert np.all(np.diff(fast**2) <= 2 * a_acc * ds * (1 + 1e-9))  # accelerating at most a_acc
+        assert np.all(np.diff(fast**2) >= -2 * a_dec * ds * (1 + 1e-9))  # and braking at most a_dec
+
+
 def test_path_is_smooth_at_the_joints(planned):
     """C^2 joints: the heading and the curvature (so the yaw-rate reference) are continuous."""
     _, _, _, _, tr = planned
