@@ -387,10 +387,29 @@ def study_wall_times(cfg: montecarlo.StudyConfig, n: int, repeats: int = 2) -> d
 NMPC_TARGETS = {"fully-actuated": (0.25, 50.0), "differential": (0.40, 40.0)}
 
 
+def _plan_qps(plan, *args) -> list[tuple]:
+    """The arguments of every ``trajectory._solve_qp`` call that ``plan(*args)`` makes."""
+    from mpcgraph_lib import trajectory
+
+    qps, solve = [], trajectory._solve_qp
+
+    def capture(*qp):
+        qps.append(qp)
+        return solve(*qp)
+
+    trajectory._solve_qp = capture
+    try:
+        plan(*args)
+    finally:
+        trajectory._solve_qp = solve
+    return qps
+
+
 def baseline_table(repeats: int) -> list[dict]:
     """The trajectory baseline's (re-)plan on each scenario's route, timed with its speed profile's
-    passes in C (the default) and in Python (without a C compiler), one after the other here: the
-    baseline re-plans about 100 times in a noisy differential run."""
+    passes in C (the default) and in Python (without a C compiler), and its QPs given to HiGHS as
+    their nonzeros (the default) and as dense matrices, one after the other here: the baseline
+    re-plans about 100 times in a noisy differential run."""
     from mpcgraph_lib import policy, trajectory, vessels
 
     rows = []
@@ -419,6 +438,14 @@ def baseline_table(repeats: int) -> list[dict]:
             row[f"profile_ms[{label}]"] = 1e3 * float(np.median(alone))
         row["samples"] = len(tr.t)
         row["plan_speedup"] = row["plan_ms[python]"] / row["plan_ms[c]"]
+        # the plan's QPs (two passes), each solved as HiGHS is given it and as dense matrices
+        qps = _plan_qps(trajectory.plan_trajectory, pol.rects, pol.route, sc.start[:2], sc.goal, v, cfg, sc.start[2])
+        for label, dense in (("dense", True), ("nonzeros", False)):
+            t0 = time.perf_counter()
+            for _ in range(repeats):
+                for qp in qps:
+                    trajectory._solve_qp(*qp, dense=dense)
+            row[f"qp_ms[{label}]"] = 1e3 * (time.perf_counter() - t0) / (repeats * len(qps))
         rows.append(row)
     return rows
 
@@ -565,7 +592,8 @@ def print_results(results: dict) -> None:
         print(
             f"  {r['scenario']:16s} {r['samples']:6d} samples: plan {r['plan_ms[c]']:7.1f} ms "
             f"(Python passes {r['plan_ms[python]']:7.1f} ms, {r['plan_speedup']:.2f}x); "
-            f"the passes alone {r['profile_ms[c]']:.2f} ms against {r['profile_ms[python]']:.2f} ms"
+            f"the passes alone {r['profile_ms[c]']:.2f} ms against {r['profile_ms[python]']:.2f} ms; "
+            f"its HiGHS QP {r['qp_ms[nonzeros]']:.1f} ms (as dense matrices {r['qp_ms[dense]']:.1f} ms)"
         )
     print_recording(results)
     print("\nTargets (issue 14)")

@@ -100,6 +100,20 @@ def test_compiled_speed_profile_is_the_python_one_bit_for_bit(planned):
         assert np.all(np.diff(fast**2) >= -2 * a_dec * ds * (1 + 1e-9))  # and braking at most a_dec
 
 
+def test_highs_given_the_nonzeros_solves_the_dense_qp_to_the_bit(planned, monkeypatch):
+    """The path QP goes to HiGHS as its nonzeros; on the QPs of planning the route (both passes)
+    the solution is the one HiGHS gives for the same QP handed over as dense matrices."""
+    sc, _, pol, v, _ = planned
+    qps = []
+    solve = trajectory._solve_qp
+    monkeypatch.setattr(trajectory, "_solve_qp", lambda *qp: qps.append((qp, solve(*qp))) or qps[-1][1])
+    cfg = trajectory.TrajectoryConfig(box_margin=sc.mpc.margin[0])
+    trajectory.plan_trajectory(pol.rects, pol.route, sc.start[:2], sc.goal, v, cfg, start_heading=sc.start[2])
+    assert len(qps) >= 2
+    for qp, z in qps:
+        assert z is not None and np.array_equal(solve(*qp, dense=True), z)
+
+
 def test_path_is_smooth_at_the_joints(planned):
     """C^2 joints: the heading and the curvature (so the yaw-rate reference) are continuous."""
     _, _, _, _, tr = planned
