@@ -21,6 +21,17 @@ import pytest
 from mpcgraph_lib import reproduce
 
 
+@pytest.fixture(autouse=True)
+def _environment_restored():
+    """`run_notebooks` sets ``MPCGRAPH_FAST`` and ``MPCGRAPH_PROGRESS`` in this process, for its
+    kernels; each test here gets the environment back as it was, so that a notebook that nbval
+    runs next in the same worker starts its kernel in the short mode, not in full mode."""
+    saved = dict(os.environ)
+    yield
+    os.environ.clear()
+    os.environ.update(saved)
+
+
 def test_expected_names_match_the_notebooks():
     """The list above is the set of file names the notebooks' sources write (no more, no less)."""
     import nbformat
