@@ -646,25 +646,23 @@ void speed_profile(const double *caps, const double *ds, long n, double v0, doub
     }
 }
 """
-_SPEED_PROFILE_FN: list = []  # [the ctypes function, or None without a C compiler], loaded once per process
 
 
+@functools.cache
 def _speed_profile_c() -> Any:
-    """The compiled :data:`_SPEED_PROFILE_C` (``None`` when there is no C compiler)."""
-    if not _SPEED_PROFILE_FN:
-        import ctypes
+    """The compiled :data:`_SPEED_PROFILE_C`, loaded once per process (``None`` without a C compiler)."""
+    import ctypes
 
-        from .codegen import compile_source
+    from .codegen import compile_source
 
-        so = compile_source("speed_profile", _SPEED_PROFILE_C, ("-O1", "-ffp-contract=off"))
-        fn = None
-        if so is not None:
-            fn = ctypes.CDLL(str(so)).speed_profile
-            fn.restype = None
-            fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long] + [ctypes.c_double] * 3
-            fn.argtypes += [ctypes.c_void_p, ctypes.c_void_p]
-        _SPEED_PROFILE_FN.append(fn)
-    return _SPEED_PROFILE_FN[0]
+    so = compile_source("speed_profile", _SPEED_PROFILE_C, ("-O1", "-ffp-contract=off"))
+    if so is None:
+        return None
+    fn = ctypes.CDLL(str(so)).speed_profile
+    fn.restype = None
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long] + [ctypes.c_double] * 3
+    fn.argtypes += [ctypes.c_void_p, ctypes.c_void_p]
+    return fn
 
 
 def plan_trajectory(
