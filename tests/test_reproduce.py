@@ -68,11 +68,16 @@ fig.savefig(S.figures / "fig01_frames.png")
 """
 
 
-def _one_cell_notebook(path, source):
+def _notebook(path, *code, heading=None):
+    """Write a notebook of the given code cells (after a markdown ``heading`` cell, if given)
+    for the ``python3`` kernel, and return its path."""
     import nbformat
 
     nb = nbformat.v4.new_notebook()
-    nb.cells = [nbformat.v4.new_code_cell(source)]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nb.cells = ([nbformat.v4.new_markdown_cell(heading)] if heading else []) + [
+        nbformat.v4.new_code_cell(source) for source in code
+    ]
     nbformat.write(nb, path)
     return path
 
@@ -84,7 +89,7 @@ def test_a_notebook_that_does_not_write_its_files_fails_reproduce(tmp_path, monk
     from mpcgraph_lib.cli import main
 
     figures = tmp_path / "figures"
-    path = _one_cell_notebook(tmp_path / "01_vessel_models.ipynb", "print('no figure')")
+    path = _notebook(tmp_path / "01_vessel_models.ipynb", "print('no figure')")
     before = path.read_bytes()
     monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: [path])
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(figures))
@@ -103,7 +108,7 @@ def test_a_notebook_that_does_not_write_its_files_fails_reproduce(tmp_path, monk
         "mpcgraph reproduce: error: 01_vessel_models.ipynb did not write 1 of its files: "
         "fig01_frames.png (written before this run)"
     ), err
-    _one_cell_notebook(path, _WRITES_A_FIGURE)
+    _notebook(path, _WRITES_A_FIGURE)
     assert [n for n, _ in reproduce.run_notebooks(fast=True, stream=io.StringIO())] == [path.name]
     assert reproduce.missing_outputs(path.stem, figures, since=0.0) == []
     (figures / "fig01_frames.png").write_bytes(b"\x89PNG\r\n\x1a\n")
@@ -127,11 +132,11 @@ def test_nbval_fails_a_notebook_that_does_not_write_its_figure(tmp_path):
     env["MPCGRAPH_RECORDINGS"] = str(tmp_path / "recordings")
     cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--nbval-lax", "--nbval-current-env"]
     cmd += ["-p", "no:xdist", str(folder)]
-    nb = _one_cell_notebook(folder / "01_vessel_models.ipynb", "print('no figure')")
+    nb = _notebook(folder / "01_vessel_models.ipynb", "print('no figure')")
     bad = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert bad.returncode == 1, bad.stdout + bad.stderr
     assert "01_vessel_models.ipynb did not write 1 of its files: fig01_frames.png (not written)" in bad.stdout
-    _one_cell_notebook(nb, _WRITES_A_FIGURE)
+    _notebook(nb, _WRITES_A_FIGURE)
     good = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert good.returncode == 0, good.stdout + good.stderr
     assert "1 passed" in good.stdout, good.stdout
@@ -140,16 +145,12 @@ def test_nbval_fails_a_notebook_that_does_not_write_its_figure(tmp_path):
 def test_reproduce_streams_cells_and_kernel_output(tmp_path, monkeypatch):
     """`mpcgraph reproduce` shows, while a notebook runs, which cell runs and what the kernel prints
     (a Monte Carlo study's progress line included), not only the notebook's time at its end."""
-    import nbformat
-
-    nb = nbformat.v4.new_notebook()
-    nb.cells = [
-        nbformat.v4.new_markdown_cell("# a study"),
-        nbformat.v4.new_code_cell("import sys\nsys.stderr.write('\\r3/10 runs, 1.00 runs/s, ETA 7 s')"),
-        nbformat.v4.new_code_cell("print('done')"),
-    ]
-    path = tmp_path / "01_tiny.ipynb"
-    nbformat.write(nb, path)
+    path = _notebook(
+        tmp_path / "01_tiny.ipynb",
+        "import sys\nsys.stderr.write('\\r3/10 runs, 1.00 runs/s, ETA 7 s')",
+        "print('done')",
+        heading="# a study",
+    )
     monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: [path])
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
     monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
@@ -170,9 +171,9 @@ def test_progress_lines_reach_the_terminal_but_not_the_notebook(tmp_path, monkey
     only the kernel's other output."""
     import nbformat
 
-    nb = nbformat.v4.new_notebook()
-    nb.cells = [
-        nbformat.v4.new_code_cell(
+    path = _notebook(
+        tmp_path / "01_study.ipynb",
+        (
             "import sys\n"
             "from mpcgraph_lib.montecarlo import _Progress\n"
             "from mpcgraph_lib.reproduce import notebook_settings\n"
@@ -183,9 +184,7 @@ def test_progress_lines_reach_the_terminal_but_not_the_notebook(tmp_path, monkey
             "sys.stderr.write('a warning\\n')\n"
             "print('progress drawn:', S.progress)"
         ),
-    ]
-    path = tmp_path / "01_study.ipynb"
-    nbformat.write(nb, path)
+    )
     monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: [path])
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
     monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
@@ -204,7 +203,7 @@ def test_only_runs_the_named_notebooks(tmp_path, monkeypatch, capsys):
 
     from mpcgraph_lib.cli import main
 
-    paths = [_one_cell_notebook(tmp_path / f"{n}_tiny.ipynb", f"print('notebook {n} ran')") for n in ("01", "02")]
+    paths = [_notebook(tmp_path / f"{n}_tiny.ipynb", f"print('notebook {n} ran')") for n in ("01", "02")]
     monkeypatch.setattr(reproduce, "notebook_paths", lambda studies=True: paths)
     monkeypatch.setenv("MPCGRAPH_FIGURES", str(tmp_path / "figures"))
     monkeypatch.setenv("MPCGRAPH_RECORDINGS", str(tmp_path / "recordings"))
@@ -235,16 +234,6 @@ sys.exit(cli.main(["reproduce"]))
 """
 
 
-def _tiny_notebook(path, marker) -> None:
-    import nbformat
-
-    nb = nbformat.v4.new_notebook()
-    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-    code = f"import pathlib, time\npathlib.Path({str(marker)!r}).write_text('running')\ntime.sleep(120)"
-    nb.cells = [nbformat.v4.new_markdown_cell("a tiny notebook"), nbformat.v4.new_code_cell(code)]
-    nbformat.write(nb, path)
-
-
 @pytest.mark.parametrize(
     ("signame", "group", "code"), [("SIGINT", True, 130), ("SIGTERM", False, 143), ("SIGHUP", False, 129)]
 )
@@ -259,7 +248,8 @@ def test_an_interrupted_reproduce_is_one_line_and_leaves_the_notebook(signame, g
     import time
 
     nb, marker = tmp_path / "01_tiny.ipynb", tmp_path / "running"
-    _tiny_notebook(nb, marker)
+    sleeps = f"import pathlib, time\npathlib.Path({str(marker)!r}).write_text('running')\ntime.sleep(120)"
+    _notebook(nb, sleeps, heading="a tiny notebook")
     before = nb.read_bytes()
     driver = tmp_path / "driver.py"
     driver.write_text(_DRIVER)
