@@ -584,7 +584,7 @@ def _speed_profile(vmax: np.ndarray, ds: np.ndarray, speed0: float, a_acc: float
 
     A forward and a backward pass (the recurrences are sequential): ``v[i+1] = min(vmax[i+1],
     sqrt(v[i]**2 + 2 a ds[i]))``, and the same backwards from rest.  They run in C
-    (:data:`_SPEED_PROFILE_C`, compiled once, about 10x faster on a path's 10^4-10^5 samples) with the
+    (``speed_profile.c``, compiled once, about 10x faster on a path's 10^4-10^5 samples) with the
     floating-point operations of :func:`_speed_profile_py`, which runs without a C compiler: the
     two give the same speeds bit for bit (tested)."""
     c = _speed_profile_c()
@@ -619,43 +619,16 @@ def _speed_profile_py(vmax: np.ndarray, ds: np.ndarray, speed0: float, a_acc: fl
     return np.array(back[::-1])
 
 
-#: The passes of :func:`_speed_profile_py` in C.  ``prev**2`` on a Python float calls libm's
-#: ``pow(prev, 2.0)``, which may differ from ``prev * prev`` in the last bit: the C code calls
-#: the same ``pow`` through a volatile pointer (so the compiler cannot fold it into a product),
-#: and is compiled without contracting ``a * b + c`` into a fused multiply-add.
-_SPEED_PROFILE_C = r"""
-#include <math.h>
-static double (*volatile libm_pow)(double, double) = pow;
-void speed_profile(const double *caps, const double *ds, long n, double v0, double two_acc,
-                   double two_dec, double *fwd, double *out)
-{
-    double prev = v0, x;
-    long i;
-    fwd[0] = prev;
-    for (i = 1; i < n; i++) {
-        x = sqrt(libm_pow(prev, 2.0) + two_acc * ds[i - 1]);
-        prev = x < caps[i] ? x : caps[i];
-        fwd[i] = prev;
-    }
-    prev = 0.0;
-    out[n - 1] = prev;
-    for (i = n - 2; i >= 0; i--) {
-        x = sqrt(libm_pow(prev, 2.0) + two_dec * ds[i]);
-        prev = x < fwd[i] ? x : fwd[i];
-        out[i] = prev;
-    }
-}
-"""
-
-
 @functools.cache
 def _speed_profile_c() -> Any:
-    """The compiled :data:`_SPEED_PROFILE_C`, loaded once per process (``None`` without a C compiler)."""
+    """The compiled ``speed_profile.c``, loaded once per process (``None`` without a C compiler)."""
     import ctypes
+    from importlib import resources
 
     from .codegen import compile_source
 
-    so = compile_source("speed_profile", _SPEED_PROFILE_C, ("-O1", "-ffp-contract=off"))
+    source = resources.files(__package__).joinpath("speed_profile.c").read_text()
+    so = compile_source("speed_profile", source, ("-O1", "-ffp-contract=off"))
     if so is None:
         return None
     fn = ctypes.CDLL(str(so)).speed_profile
