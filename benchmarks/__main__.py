@@ -389,20 +389,13 @@ NMPC_TARGETS = {"fully-actuated": (0.25, 50.0), "differential": (0.40, 40.0)}
 
 def _plan_qps(plan, *args) -> list[tuple]:
     """The arguments of every ``trajectory._solve_qp`` call that ``plan(*args)`` makes."""
+    from unittest import mock
+
     from mpcgraph_lib import trajectory
 
-    qps, solve = [], trajectory._solve_qp
-
-    def capture(*qp):
-        qps.append(qp)
-        return solve(*qp)
-
-    trajectory._solve_qp = capture
-    try:
+    with mock.patch.object(trajectory, "_solve_qp", wraps=trajectory._solve_qp) as solve:
         plan(*args)
-    finally:
-        trajectory._solve_qp = solve
-    return qps
+    return [c.args for c in solve.call_args_list]
 
 
 def baseline_table(repeats: int) -> list[dict]:
@@ -410,6 +403,8 @@ def baseline_table(repeats: int) -> list[dict]:
     passes in C (the default) and in Python (without a C compiler), and its QPs given to HiGHS as
     their nonzeros (the default) and as dense matrices, one after the other here: the baseline
     re-plans about 100 times in a noisy differential run."""
+    from unittest import mock
+
     from mpcgraph_lib import policy, trajectory, vessels
 
     rows = []
@@ -423,8 +418,7 @@ def baseline_table(repeats: int) -> list[dict]:
         passes = {"python": trajectory._speed_profile_py, "c": trajectory._speed_profile}
         for label, profile in passes.items():
             plans, alone = [], []
-            trajectory._speed_profile = profile
-            try:
+            with mock.patch.object(trajectory, "_speed_profile", profile):
                 for _ in range(repeats):
                     t0 = time.perf_counter()
                     tr = trajectory.plan_trajectory(pol.rects, pol.route, sc.start[:2], sc.goal, v, cfg, sc.start[2])
@@ -432,8 +426,6 @@ def baseline_table(repeats: int) -> list[dict]:
                     t0 = time.perf_counter()
                     profile(np.maximum(tr.speed, 1e-3) * 1.3, np.diff(tr.s), 0.0, 0.05, 0.03)
                     alone.append(time.perf_counter() - t0)
-            finally:
-                trajectory._speed_profile = passes["c"]
             row[f"plan_ms[{label}]"] = 1e3 * float(np.median(plans))
             row[f"profile_ms[{label}]"] = 1e3 * float(np.median(alone))
         row["samples"] = len(tr.t)
