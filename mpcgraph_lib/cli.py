@@ -78,6 +78,8 @@ _seed = _bounded(int, lambda v: 0 <= v <= 2**63 - 1, "an integer in [0, 2^63 - 1
 _port = _bounded(int, lambda v: 1 <= v <= 65535, "a port number in [1, 65535]")
 _finite_float = _bounded(float, math.isfinite, "a finite number")
 _pos_int = _bounded(int, lambda v: v > 0, "a positive integer")
+#: ``--workers`` of the commands that run studies.
+_WORKERS_HELP = "local worker processes (default: all cores; 1: the runs in this process)"
 _prob = _bounded(float, lambda v: 0 < v < 1, "a number in (0, 1)")
 _pos_float = _bounded(float, lambda v: math.isfinite(v) and v > 0, "a positive finite number")
 _nonneg_float = _bounded(float, lambda v: math.isfinite(v) and v >= 0, "a non-negative finite number")
@@ -630,7 +632,7 @@ def _tune_parser(sub: Any) -> None:
     sp.add_argument("--rounds", type=_pos_int, default=2, help="rounds (2)")
     sp.add_argument("--snr", type=_finite_float, default=0.5, help="thrust noise SNR of the tuning runs (0.5)")
     sp.add_argument("--seed", type=_seed, default=0, help="seed of the candidates' Latin hypercube (0)")
-    sp.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
+    sp.add_argument("--workers", type=_pos_int, default=None, help=_WORKERS_HELP)
     sp.add_argument("--out", required=True, help="folder of the search (one study per candidate, tuning.json)")
     _control_options(sp)
     sp.set_defaults(func=_cmd_tune)
@@ -688,7 +690,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument(
         "--runs", type=_pos_int, required=True, help="number of runs (at most 100000, MAX_RUNS of montecarlo)"
     )
-    sp.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
+    sp.add_argument("--workers", type=_pos_int, default=None, help=_WORKERS_HELP)
     sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     sp.add_argument("--snr", type=_finite_float, default=1.0, help="thrust noise SNR, linear (default 1, the paper's)")
     _snr_db_option(sp)

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["Interrupted", "signals_interrupt", "STOP_SIGNALS"]
+__all__ = ["Interrupted", "signals_interrupt", "raised_by_signals", "STOP_SIGNALS"]
 
 #: The signals that stop a command: Ctrl-C, a kill, a closed terminal.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -68,6 +68,53 @@ def signals_interrupt(
     old = {s: signal.signal(s, stop) for s in signals if signal.getsignal(s) is not signal.SIG_IGN}
     try:
         yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
+@contextmanager
+def raised_by_signals(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[list[BaseException]]:
+    """Within the block, keep every exception that a handler of ``signals`` raises.
+
+    The handlers run as before (Ctrl-C still raises :class:`KeyboardInterrupt` at once); the
+    yielded list also receives what they raised.  Code that calls into libraries which may catch
+    the exception and report a failed call instead (a closed loop would then go on with failed
+    solves) can so tell, after the block, that it was interrupted although no exception reached
+    it, and raise the kept one.  In another thread, and for a signal ignored or left to its
+    default action, nothing changes.
+
+    Parameters
+    ----------
+    signals : tuple of int, optional
+        The signals watched (default :data:`STOP_SIGNALS`).
+
+    Yields
+    ------
+    list of BaseException
+        The exceptions the handlers raised, in order.
+    """
+    raised: list[BaseException] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield raised
+        return
+
+    def watched(handler: Any) -> Any:
+        def run(signum: int, frame: Any) -> None:
+            try:
+                handler(signum, frame)
+            except BaseException as exc:
+                raised.append(exc)
+                raise
+
+        return run
+
+    old = {s: signal.getsignal(s) for s in signals}
+    old = {s: h for s, h in old.items() if callable(h)}  # not SIG_IGN, SIG_DFL or a C handler
+    for s, handler in old.items():
+        signal.signal(s, watched(handler))
+    try:
+        yield raised
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)

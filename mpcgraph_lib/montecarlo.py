@@ -30,19 +30,16 @@ import itertools
 import json
 import os
 import re
-import signal
 import sys
 import time
-from collections import deque
-from collections.abc import Callable, Generator, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import executors
 from .errors import ConfigError
 from .estimate import estimate_summary
 from .files import prepare_out_dir, write_json_atomic, write_npy_atomic
@@ -87,12 +84,6 @@ MAX_RUNS = 100_000
 
 #: Largest noise seed (a 64-bit signed integer: it is part of a file name and of the CSV).
 MAX_SEED = 2**63 - 1
-
-#: Runs submitted ahead per worker: enough to keep every worker busy, bounded in memory.
-IN_FLIGHT_PER_WORKER = 4
-
-#: What ``scheduler`` may look like: ``[protocol://]host:port``.
-_SCHEDULER = re.compile(r"(?:[a-z][a-z0-9+.-]*://)?[\w.\-\[\]:]+:\d{1,5}")
 
 
 @dataclass(frozen=True)
@@ -243,10 +234,23 @@ def _is_str_repr_then_paren(text: str) -> bool:
 
 
 # ---------------------------------------------------------------------------------------
-# the work of one seed (runs in a worker process)
+# the work of one seed (runs in a worker process, or in this one with one worker)
 
 _MISSIONS: dict[str, Any] = {}
 _BASELINES: dict[str, Any] = {}
+#: Missions (and baseline plans) kept per process, the most recently used: a worker runs one
+#: study's scenario, but with one worker the studies run in this process one after another.
+KEEP_MISSIONS = 4
+
+
+def _kept(cache: dict[str, Any], key: str, build: Callable[[], Any]) -> Any:
+    """``cache[key]``, built on first use; the least recently used entries beyond
+    :data:`KEEP_MISSIONS` are dropped."""
+    value = cache.pop(key) if key in cache else build()
+    cache[key] = value  # now the most recent
+    while len(cache) > KEEP_MISSIONS:
+        del cache[next(iter(cache))]
+    return value
 
 
 def run_one_seed(
@@ -283,14 +287,10 @@ def run_one_seed(
     from .tracking import check_method, prepare_baseline, run_method
 
     key = repr(scenario)
-    mission = _MISSIONS.get(key)
-    if mission is None:
-        mission = _MISSIONS[key] = prepare(scenario)
+    mission = _kept(_MISSIONS, key, lambda: prepare(scenario))
     baseline = None
     if check_method(method) == "trajectory":
-        baseline = _BASELINES.get(key)
-        if baseline is None:
-            baseline = _BASELINES[key] = prepare_baseline(mission)
+        baseline = _kept(_BASELINES, key, lambda: prepare_baseline(mission))
     noise = ActuatorNoise.for_scenario(scenario, snr, snr_db)
     record = check_record(record)
     run, ctl = run_method(mission, method, baseline, seed=seed, noise=noise, record_predictions=record != "none")
@@ -399,132 +399,6 @@ def _check_settings(cfg: StudyConfig, runs: int, workers: int | None) -> range:
 
 
 # ---------------------------------------------------------------------------------------
-# executors
-
-
-def _worker_init() -> None:
-    """Pool workers ignore SIGINT: Ctrl-C reaches the whole process group, and only the main
-    process should act on it (a worker interrupted inside IPOPT would go on with failed solves)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _stop_workers(pool: Any) -> None:
-    """Cancel the queued runs and end the pool's worker processes (their results are not wanted)."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in procs:
-        proc.join(5)
-
-
-def _local_results(
-    todo: Iterator[int], cfg: StudyConfig, workers: int, on_restart: Callable[[str], None], record: str = "none"
-) -> Generator[dict[str, Any], None, None]:
-    """Yield result rows from a local process pool; a pool broken by a dead worker is restarted.
-
-    At most :data:`IN_FLIGHT_PER_WORKER` runs per worker are submitted at a time, so memory
-    does not grow with the number of runs.  When the caller stops early (an interrupt, an
-    error, the generator closed), the queued runs are cancelled and the workers ended,
-    instead of waiting for the runs in progress.
-    """
-    import multiprocessing as mp
-
-    retry: deque[int] = deque()  # runs lost with a broken pool, submitted again first
-    restarts = 0
-    limit = IN_FLIGHT_PER_WORKER * workers
-    ctx = mp.get_context("spawn")
-
-    def next_seed() -> int | None:
-        return retry.popleft() if retry else next(todo, None)
-
-    while True:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
-        futs: dict[Any, int] = {}
-        try:
-            while True:
-                while len(futs) < limit and (s := next_seed()) is not None:
-                    futs[pool.submit(run_one_seed, cfg.scenario, s, cfg.snr, cfg.snr_db, cfg.method, record)] = s
-                if not futs:
-                    return
-                done, _ = wait(futs, return_when=FIRST_COMPLETED)
-                for f in done:
-                    row = f.result()
-                    del futs[f]
-                    yield row
-        except BrokenProcessPool:
-            restarts += 1
-            if restarts > 10:
-                raise RuntimeError("the process pool broke more than 10 times; giving up") from None
-            retry.extend(sorted(futs.values()))
-            on_restart(f"a worker process died; restarting the pool ({len(retry)} runs were in progress)")
-        except BaseException:
-            _stop_workers(pool)
-            raise
-        finally:
-            pool.shutdown(wait=False, cancel_futures=True)
-
-
-def _dask_client(address: str) -> Any:
-    """A client of an existing Dask scheduler, or a one-line error (before anything is written)."""
-    from dask.distributed import Client
-
-    if not _SCHEDULER.fullmatch(address):
-        raise ConfigError(
-            f"scheduler must be an address such as tcp://host:8786, got {address!r}", arguments=("scheduler",)
-        )
-    try:
-        return Client(address, timeout="20s")
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise ConfigError(
-            f"scheduler {address!r}: cannot reach the Dask scheduler ({exc})", arguments=("scheduler",)
-        ) from None
-
-
-def _dask_results(
-    todo: Iterator[int], cfg: StudyConfig, client: Any, info: dict[str, Any] | None = None, record: str = "none"
-) -> Generator[dict[str, Any], None, None]:
-    """Yield result rows computed on an existing Dask cluster (lost workers' tasks are retried).
-
-    The task keys carry a digest of the study's settings, so two studies sharing a cluster
-    (same scenario name, other noise or scenario fields) never share a result; ``info`` receives
-    ``"workers"``, the number of Dask worker threads when the study was submitted.  At most
-    :data:`IN_FLIGHT_PER_WORKER` tasks per worker thread are submitted at a time.
-    """
-    from dask.distributed import as_completed
-
-    try:
-        threads = max(1, sum(client.nthreads().values()))
-        if info is not None:
-            info["workers"] = threads
-        digest = cfg.digest()
-
-        def submit(s: int) -> Any:
-            return client.submit(
-                run_one_seed,
-                cfg.scenario,
-                s,
-                cfg.snr,
-                cfg.snr_db,
-                cfg.method,
-                record,
-                key=f"mpcgraph-{cfg.scenario.name}-{digest}-{record}-{s}",
-                pure=False,
-                retries=3,
-            )
-
-        queue = as_completed([submit(s) for s in itertools.islice(todo, IN_FLIGHT_PER_WORKER * threads)])
-        for fut in queue:
-            yield fut.result()
-            s = next(todo, None)
-            if s is not None:
-                queue.add(submit(s))
-    finally:
-        client.close()
-
-
-# ---------------------------------------------------------------------------------------
 # the study
 
 
@@ -555,8 +429,10 @@ def run_many(
     out : str or pathlib.Path
         Output folder; an existing study with the same settings is resumed.
     workers : int, optional
-        Local worker processes (default: all cores); ignored with ``scheduler`` (the summary
-        then counts the cluster's worker threads).
+        Local worker processes (default: all cores); with 1, the runs are made in this process,
+        one after another, with no pool to start (a crash of a run then ends the study; with
+        more, a dead worker is replaced); ignored with ``scheduler`` (the summary then counts
+        the cluster's worker threads).
     scheduler : str, optional
         Address of an existing Dask distributed scheduler (e.g. ``tcp://10.0.0.5:8786``).
     progress : bool, optional
@@ -588,7 +464,7 @@ def run_many(
     """
     seeds = _check_settings(cfg, runs, workers)
     record = check_record(record)
-    client = _dask_client(scheduler) if scheduler else None
+    client = executors.dask_client(scheduler) if scheduler else None
     created_out = not Path(out).exists()
     try:
         out = prepare_out_dir(out, "summary.json", resume=True)
@@ -661,11 +537,7 @@ def _run_missing(
         if client is not None:
             client.close()
         return 0.0, n_workers, notes
-    source = (
-        _dask_results(todo, cfg, client, info, record)
-        if client is not None
-        else _local_results(todo, cfg, n_workers, note, record)
-    )
+    source = _results(cfg, record, todo, n_workers, client, note, info)
     app = ResultsAppender(folder.results)
     try:
         for row in source:
@@ -685,6 +557,27 @@ def _run_missing(
         app.close()
         folder.remove_temporaries()  # a write a signal cut short (its rename never came)
     return time.perf_counter() - t0, info.get("workers", n_workers), notes
+
+
+def _results(
+    cfg: StudyConfig,
+    record: str,
+    todo: Iterator[int],
+    n_workers: int,
+    client: Any,
+    note: Callable[[str], None],
+    info: dict[str, Any],
+) -> Iterator[dict[str, Any]]:
+    """The rows of the study's runs from its executor: the Dask cluster of ``client`` (task keys
+    carry a digest of the settings, so studies sharing a cluster never share a result), this
+    process with one worker, else a local pool (:mod:`~mpcgraph_lib.executors`)."""
+    run = (run_one_seed, cfg.scenario, cfg.snr, cfg.snr_db, cfg.method, record)
+    if client is not None:
+        key = f"mpcgraph-{cfg.scenario.name}-{cfg.digest()}-{record}"
+        return executors.dask_results(run, todo, client, key, info)
+    if n_workers == 1:
+        return executors.inline_results(run, todo)
+    return executors.local_results(run, todo, n_workers, note)
 
 
 def _finish(

@@ -19,7 +19,6 @@ import textwrap
 import threading
 import time
 from collections import Counter
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ import pytest
 from processes import proc_stats
 from rrd_read import entity_paths
 
-from mpcgraph_lib import montecarlo, scenarios, simulate, studyfolder
+from mpcgraph_lib import executors, montecarlo, scenarios, simulate, studyfolder
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many
 from mpcgraph_lib.mpc import MPCResult
 
@@ -181,6 +180,73 @@ def test_failure_in_the_main_process_stops_the_workers(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------------------------------
+# one worker: the runs are made in this process
+
+
+def test_one_worker_starts_no_process_and_gives_the_same_study(reference, tmp_path, monkeypatch):
+    """With ``workers=1`` no pool is started (a study of a few runs would otherwise spend seconds
+    starting and importing a worker), and the study is the one a pool of two gives (the
+    reference is also made with one worker; the tests of dead workers compare two workers'
+    studies with it)."""
+
+    def no_pool(*args, **kwargs):
+        raise AssertionError("a process pool was started for one worker")
+
+    monkeypatch.setattr(executors, "ProcessPoolExecutor", no_pool)
+    out = tmp_path / "one"
+    s = run_many(StudyConfig(FAST, snr=1.0), RUNS, out, workers=1, progress=False)
+    assert s["workers"] == 1 and s["runs"] == RUNS
+    assert_same_study(reference, out)
+
+
+def test_a_run_whose_interrupt_a_c_call_caught_is_not_kept(reference, tmp_path, monkeypatch):
+    """With one worker a signal lands inside a run.  Where a library catches the interrupt and
+    reports a failed call instead, the run goes on and returns a row that is not its true
+    result: the study drops that row, stops as interrupted, and the same call later completes
+    the study exactly as an undisturbed one."""
+    real_one = montecarlo.run_one_seed
+    hit = 3
+
+    def caught_inside(sc, seed, *args):
+        if seed == hit:
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)  # raises StudyInterrupted here, in the handler
+                time.sleep(1)
+            except KeyboardInterrupt:
+                pass  # as a library that catches it and reports a failure
+        return real_one(sc, seed, *args)
+
+    monkeypatch.setattr(montecarlo, "run_one_seed", caught_inside)
+    out = tmp_path / "caught"
+    cfg = StudyConfig(FAST, snr=1.0)
+    with pytest.raises(montecarlo.StudyInterrupted, match="SIGTERM"):
+        run_many(cfg, RUNS, out, workers=1, progress=False)
+    assert [r["seed"] for r in read_results(out / "results.csv")] == list(range(hit))
+    assert not (out / "summary.json").exists()
+    monkeypatch.setattr(montecarlo, "run_one_seed", real_one)
+    assert run_many(cfg, RUNS, out, workers=1, progress=False)["runs"] == RUNS
+    assert_same_study(reference, out)
+
+
+def test_a_process_keeps_the_most_recent_missions():
+    """One worker runs study after study in one process: the missions it built are kept for
+    the next studies of the same scenario, at most ``KEEP_MISSIONS`` of them."""
+    built: list[str] = []
+    cache: dict = {}
+
+    def get(key: str) -> str:
+        return montecarlo._kept(cache, key, lambda: built.append(key) or key.upper())
+
+    keys = [f"s{i}" for i in range(montecarlo.KEEP_MISSIONS)]
+    assert [get(k) for k in keys] == [k.upper() for k in keys] and built == keys
+    assert get(keys[0]) == "S0" and len(built) == len(keys)  # kept, now the most recent
+    get("new")  # one more: the least recently used (s1) goes
+    assert len(cache) == montecarlo.KEEP_MISSIONS and "s1" not in cache and "s0" in cache
+    get("s1")
+    assert built.count("s1") == 2
+
+
+# ---------------------------------------------------------------------------------------
 # the study is interrupted (Ctrl-C) and started again
 
 SCRIPT = textwrap.dedent(f"""
@@ -203,7 +269,8 @@ def group_alive(pgid: int) -> list[int]:
     return [pid for pid, f in proc_stats().items() if int(f[2]) == pgid and f[0] != "Z"]
 
 
-def test_interrupted_cli_study_is_consistent_and_resumes(reference, tmp_path):
+@pytest.mark.parametrize("workers", ["2", "1"])  # a pool, and the runs in the command's own process
+def test_interrupted_cli_study_is_consistent_and_resumes(workers, reference, tmp_path):
     script = tmp_path / "mpcgraph_test_cli.py"
     script.write_text(SCRIPT)
     out = tmp_path / "study"
@@ -216,7 +283,7 @@ def test_interrupted_cli_study_is_consistent_and_resumes(reference, tmp_path):
         "--runs",
         str(RUNS),
         "--workers",
-        "2",
+        workers,
         "--snr",
         "1",
         "--out",
@@ -355,15 +422,10 @@ def test_solver_bad_for_a_whole_horizon_ends_the_run(mission, monkeypatch, mode)
 
 @pytest.mark.parametrize("mode", ["failed", "raises"])
 def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode):
-    """run_many with the pool replaced by threads (so the test can patch the worker's solver):
+    """run_many with one worker (the runs in this process, so the test can patch the solver):
     the broken seed is recorded as a solver failure, the others as usual."""
     scenario = dataclasses.replace(FAST, t_max=2.5)  # a whole failed horizon, then the timeout
     bad, n = 2, 4
-    monkeypatch.setattr(
-        montecarlo,
-        "ProcessPoolExecutor",
-        lambda max_workers, mp_context=None, initializer=None: ThreadPoolExecutor(max_workers),
-    )
     monkeypatch.setattr(montecarlo, "_MISSIONS", {})
     real_one = montecarlo.run_one_seed
 

@@ -28,7 +28,7 @@ from processes import proc_stats
 from rrd_read import assert_same_run, entity_paths
 from scipy.stats import norm
 
-from mpcgraph_lib import montecarlo, scenarios, studyfolder
+from mpcgraph_lib import executors, montecarlo, scenarios, studyfolder
 from mpcgraph_lib.cli import main
 from mpcgraph_lib.errors import ConfigError
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many, summarize, wilson_interval
@@ -199,10 +199,8 @@ def test_dask_task_keys_tell_studies_apart(monkeypatch):
         def nthreads(self):
             return {"tcp://127.0.0.1:1": 1, "tcp://127.0.0.1:2": 2}
 
-        def submit(
-            self, fn, scenario, seed, snr, snr_db, method="mpc-graph", record="none", key=None, pure=True, retries=0
-        ):
-            assert fn is montecarlo.run_one_seed and not pure and retries >= 1
+        def submit(self, fn, run, seed, key=None, pure=True, retries=0):
+            assert fn is executors._call and run[0] is montecarlo.run_one_seed and not pure and retries >= 1
             submitted.append(key)
             return Done({"seed": seed})
 
@@ -221,7 +219,7 @@ def test_dask_task_keys_tell_studies_apart(monkeypatch):
         def __iter__(self):
             while self.futures:
                 # bounded memory: never more tasks in flight than a few per worker thread
-                assert len(self.futures) <= montecarlo.IN_FLIGHT_PER_WORKER * 3
+                assert len(self.futures) <= executors.IN_FLIGHT_PER_WORKER * 3
                 yield self.futures.pop(0)
 
     monkeypatch.setattr(dd, "as_completed", Completed)
@@ -236,7 +234,8 @@ def test_dask_task_keys_tell_studies_apart(monkeypatch):
     for cfg in studies:
         info: dict = {}
         submitted.clear()
-        rows = list(montecarlo._dask_results(iter(range(20)), cfg, FakeClient("tcp://127.0.0.1:1"), info))
+        client = FakeClient("tcp://127.0.0.1:1")
+        rows = list(montecarlo._results(cfg, "none", iter(range(20)), 3, client, print, info))
         assert [r["seed"] for r in rows] == list(range(20)) and info["workers"] == 3
         assert len(set(submitted)) == 20
         keys.append(list(submitted))
