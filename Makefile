@@ -43,9 +43,10 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
-# the notebooks run in their short mode (MPCGRAPH_FAST=1) under nbval
+# the notebooks run in their short mode (MPCGRAPH_FAST=1) under nbval; collected first, so that the
+# longest files (a notebook runs whole on one worker) start first and the short tests fill the end
 test: $(STAMP)
-	MPCGRAPH_FAST=1 MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist loadfile --durations=25 --nbval-lax --nbval-current-env tests notebooks
+	MPCGRAPH_FAST=1 MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist loadfile --durations=25 --nbval-lax --nbval-current-env notebooks tests
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
