@@ -101,9 +101,9 @@ def local_results(run: tuple, todo: Iterator[int], workers: int, on_restart: Cal
     Parameters
     ----------
     run : tuple
-        ``(function, scenario, *args)``, picklable: each run is ``function(scenario, seed, *args)``.
+        ``(function, scenario, *args)``; pickled to the worker processes.
     todo : iterator of int
-        The noise seeds.
+        The noise seeds, drawn as the workers free up.
     workers : int
         Worker processes.
     on_restart : callable
@@ -190,9 +190,9 @@ def dask_results(run: tuple, todo: Iterator[int], client: Any, key: str, info: d
     Parameters
     ----------
     run : tuple
-        ``(function, scenario, *args)``, picklable: each run is ``function(scenario, seed, *args)``.
+        ``(function, scenario, *args)``; pickled to the cluster with every task.
     todo : iterator of int
-        The noise seeds.
+        The noise seeds, drawn as the tasks finish.
     client : dask.distributed.Client
     key : str
         Prefix of the task keys (``key-seed``): it must tell studies apart, so that two studies
