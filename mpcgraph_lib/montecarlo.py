@@ -31,6 +31,7 @@ import json
 import os
 import re
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, fields
@@ -236,20 +237,31 @@ def _is_str_repr_then_paren(text: str) -> bool:
 # ---------------------------------------------------------------------------------------
 # the work of one seed (runs in a worker process, or in this one with one worker)
 
-_MISSIONS: dict[str, Any] = {}
-_BASELINES: dict[str, Any] = {}
+_MISSIONS: dict[Any, Any] = {}
+_BASELINES: dict[Any, Any] = {}
+_CACHE_LOCK = threading.Lock()
 #: Missions (and baseline plans) kept per process, the most recently used: a worker runs one
 #: study's scenario, but with one worker the studies run in this process one after another.
 KEEP_MISSIONS = 4
 
 
-def _kept(cache: dict[str, Any], key: str, build: Callable[[], Any]) -> Any:
+def _mission_key(scenario: Scenario) -> tuple[int, str]:
+    """The cache key of a scenario's mission: one per thread too, since a mission's compiled
+    solver keeps its workspace between calls (studies in two threads must not share one)."""
+    return threading.get_ident(), repr(scenario)
+
+
+def _kept(cache: dict[Any, Any], key: Any, build: Callable[[], Any]) -> Any:
     """``cache[key]``, built on first use; the least recently used entries beyond
     :data:`KEEP_MISSIONS` are dropped."""
-    value = cache.pop(key) if key in cache else build()
-    cache[key] = value  # now the most recent
-    while len(cache) > KEEP_MISSIONS:
-        del cache[next(iter(cache))]
+    with _CACHE_LOCK:
+        value = cache.pop(key, None)
+    if value is None:
+        value = build()
+    with _CACHE_LOCK:
+        cache[key] = value  # now the most recent
+        while len(cache) > KEEP_MISSIONS:
+            del cache[next(iter(cache))]
     return value
 
 
@@ -286,7 +298,7 @@ def run_one_seed(
     from .simulate import prepare
     from .tracking import check_method, prepare_baseline, run_method
 
-    key = repr(scenario)
+    key = _mission_key(scenario)
     mission = _kept(_MISSIONS, key, lambda: prepare(scenario))
     baseline = None
     if check_method(method) == "trajectory":

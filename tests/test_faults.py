@@ -228,6 +228,22 @@ def test_a_run_whose_interrupt_a_c_call_caught_is_not_kept(reference, tmp_path, 
     assert_same_study(reference, out)
 
 
+def test_two_threads_with_one_worker_each_give_the_same_studies(reference, tmp_path):
+    """Two studies of the same scenario in two threads of one process, one worker each: every
+    run is made in its study's thread, and a mission's compiled solver keeps its workspace
+    between calls, so each thread must get its own mission.  Both studies are the reference."""
+    threads = [
+        StudyThread(StudyConfig(FAST, snr=1.0), RUNS, tmp_path / f"t{i}", workers=1, progress=False) for i in (0, 1)
+    ]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(300)
+    for i, th in enumerate(threads):
+        assert not th.is_alive() and th.error is None, th.error
+        assert_same_study(reference, tmp_path / f"t{i}")
+
+
 def test_a_process_keeps_the_most_recent_missions():
     """One worker runs study after study in one process: the missions it built are kept for
     the next studies of the same scenario, at most ``KEEP_MISSIONS`` of them."""
@@ -430,9 +446,10 @@ def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode
     real_one = montecarlo.run_one_seed
 
     def one(sc, seed, snr, snr_db=False, method="mpc-graph", record="none"):
-        if repr(sc) not in montecarlo._MISSIONS:
-            montecarlo._MISSIONS[repr(sc)] = simulate.prepare(sc)
-        m = montecarlo._MISSIONS[repr(sc)]
+        key = montecarlo._mission_key(sc)
+        if key not in montecarlo._MISSIONS:
+            montecarlo._MISSIONS[key] = simulate.prepare(sc)
+        m = montecarlo._MISSIONS[key]
         if seed == bad:
             m.mpc.solve = lambda *a, **k: bad_solve(m.mpc, mode)
         try:
