@@ -474,6 +474,20 @@ def test_study_goes_on_past_a_run_whose_solver_fails(tmp_path, monkeypatch, mode
 
 
 @pytest.mark.filterwarnings("ignore:Port 8787 is already in use")  # two clusters at once (-n 2)
+def test_a_dask_worker_with_two_threads_gives_the_reference_study(reference, tmp_path):
+    """A Dask worker runs its tasks in threads of one process: with two threads, two runs of the
+    study go on at once there, each on its thread's own mission (they shared one before)."""
+    distributed = pytest.importorskip("dask.distributed", reason="dask[distributed] is an optional extra")
+    out = tmp_path / "threads"
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        s = run_many(StudyConfig(FAST, snr=1.0), RUNS, out, scheduler=cluster.scheduler_address, progress=False)
+    assert s["workers"] == 2 and s["runs"] == RUNS
+    assert_same_study(reference, out)
+
+
+@pytest.mark.filterwarnings("ignore:Port 8787 is already in use")  # two clusters at once (-n 2)
 def test_lost_dask_worker_every_seed_done_once(reference, tmp_path, append_log):
     distributed = pytest.importorskip("dask.distributed", reason="dask[distributed] is an optional extra")
     out = tmp_path / "dask"
