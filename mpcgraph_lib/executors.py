@@ -50,10 +50,11 @@ def _call(run: tuple, seed: int) -> Any:
 def inline_results(run: tuple, todo: Iterator[int]) -> Rows:
     """Yield the rows of runs made one after another in this process.
 
-    A run during which a stop signal's handler raised is not kept, even where the exception
-    did not reach this loop (a library may catch it and report a failed call, and the run
-    then goes on: :func:`~mpcgraph_lib.interrupts.raised_by_signals`); the exception is raised
-    again here instead.
+    In the main thread, a run during which a stop signal's handler raised is not kept, even
+    where the exception did not reach this loop (a library may catch it and report a failed
+    call, and the run then goes on, or raise another error:
+    :func:`~mpcgraph_lib.interrupts.raised_by_signals`); the handler's exception is raised here
+    instead.
 
     Parameters
     ----------
@@ -69,7 +70,12 @@ def inline_results(run: tuple, todo: Iterator[int]) -> Rows:
     """
     for seed in todo:
         with raised_by_signals() as raised:
-            row = _call(run, seed)
+            try:
+                row = _call(run, seed)
+            except BaseException:
+                if raised:  # the interrupt, turned into another error inside the run
+                    raise raised[0] from None
+                raise
         if raised:  # caught inside the run, which went on: its row is not its true result
             raise raised[0]
         yield row

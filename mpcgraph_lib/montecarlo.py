@@ -240,28 +240,34 @@ def _is_str_repr_then_paren(text: str) -> bool:
 _MISSIONS: dict[Any, Any] = {}
 _BASELINES: dict[Any, Any] = {}
 _CACHE_LOCK = threading.Lock()
-#: Missions (and baseline plans) kept per process, the most recently used: a worker runs one
+#: Missions (and baseline plans) kept per thread, the most recently used: a worker runs one
 #: study's scenario, but with one worker the studies run in this process one after another.
 KEEP_MISSIONS = 4
 
 
-def _mission_key(scenario: Scenario) -> tuple[int, str]:
-    """The cache key of a scenario's mission: one per thread too, since a mission's compiled
-    solver keeps its workspace between calls (studies in two threads must not share one)."""
-    return threading.get_ident(), repr(scenario)
+def _mission_key(scenario: Scenario) -> tuple[int, str, str, str]:
+    """The cache key of a scenario's mission: the thread (a mission's compiled solver keeps its
+    workspace between calls, so studies in two threads must not share one), the scenario, and
+    the content of its map and vessel files (an edited file is another mission, as it is
+    another study: :meth:`StudyConfig.identity`)."""
+    from .maps import map_file_sha256
+    from .vessels import vessel_file_sha256
+
+    return threading.get_ident(), repr(scenario), map_file_sha256(scenario.map), vessel_file_sha256(scenario.vessel)
 
 
 def _kept(cache: dict[Any, Any], key: Any, build: Callable[[], Any]) -> Any:
-    """``cache[key]``, built on first use; the least recently used entries beyond
-    :data:`KEEP_MISSIONS` are dropped."""
+    """``cache[key]``, built on first use; beyond :data:`KEEP_MISSIONS` entries of the same
+    thread (a key's first item) the least recently used of them are dropped."""
     with _CACHE_LOCK:
         value = cache.pop(key, None)
     if value is None:
         value = build()
     with _CACHE_LOCK:
         cache[key] = value  # now the most recent
-        while len(cache) > KEEP_MISSIONS:
-            del cache[next(iter(cache))]
+        mine = [k for k in cache if k[0] == key[0]]
+        for old in mine[: max(0, len(mine) - KEEP_MISSIONS)]:
+            del cache[old]
     return value
 
 
@@ -441,10 +447,10 @@ def run_many(
     out : str or pathlib.Path
         Output folder; an existing study with the same settings is resumed.
     workers : int, optional
-        Local worker processes (default: all cores); with 1, the runs are made in this process,
-        one after another, with no pool to start (a crash of a run then ends the study; with
-        more, a dead worker is replaced); ignored with ``scheduler`` (the summary then counts
-        the cluster's worker threads).
+        Local worker processes (default: all cores); with 1 (also the default on a one-core
+        machine), the runs are made in this process, one after another, with no pool to start (a
+        crash of a run then ends the study; with more, a dead worker is replaced); ignored with
+        ``scheduler`` (the summary then counts the cluster's worker threads).
     scheduler : str, optional
         Address of an existing Dask distributed scheduler (e.g. ``tcp://10.0.0.5:8786``).
     progress : bool, optional

@@ -26,7 +26,7 @@ import pytest
 from processes import proc_stats
 from rrd_read import entity_paths
 
-from mpcgraph_lib import executors, montecarlo, scenarios, simulate, studyfolder
+from mpcgraph_lib import executors, interrupts, montecarlo, scenarios, simulate, studyfolder, vessels
 from mpcgraph_lib.montecarlo import COLUMNS, StudyConfig, read_results, run_many
 from mpcgraph_lib.mpc import MPCResult
 
@@ -199,11 +199,13 @@ def test_one_worker_starts_no_process_and_gives_the_same_study(reference, tmp_pa
     assert_same_study(reference, out)
 
 
-def test_a_run_whose_interrupt_a_c_call_caught_is_not_kept(reference, tmp_path, monkeypatch):
+@pytest.mark.parametrize("inside", ["goes on", "raises another error"])
+def test_a_run_whose_interrupt_a_library_caught_is_not_kept(inside, reference, tmp_path, monkeypatch):
     """With one worker a signal lands inside a run.  Where a library catches the interrupt and
-    reports a failed call instead, the run goes on and returns a row that is not its true
-    result: the study drops that row, stops as interrupted, and the same call later completes
-    the study exactly as an undisturbed one."""
+    reports a failed call instead, the run either goes on and returns a row that is not its
+    true result, or ends with another error: either way the study drops the run, stops as
+    interrupted (not as that error), and the same call later completes the study exactly as an
+    undisturbed one."""
     real_one = montecarlo.run_one_seed
     hit = 3
 
@@ -213,19 +215,45 @@ def test_a_run_whose_interrupt_a_c_call_caught_is_not_kept(reference, tmp_path, 
                 os.kill(os.getpid(), signal.SIGTERM)  # raises StudyInterrupted here, in the handler
                 time.sleep(1)
             except KeyboardInterrupt:
-                pass  # as a library that catches it and reports a failure
+                if inside == "raises another error":
+                    raise RuntimeError("the solver failed") from None
         return real_one(sc, seed, *args)
 
     monkeypatch.setattr(montecarlo, "run_one_seed", caught_inside)
     out = tmp_path / "caught"
     cfg = StudyConfig(FAST, snr=1.0)
+    handlers = {s: signal.getsignal(s) for s in interrupts.STOP_SIGNALS}
     with pytest.raises(montecarlo.StudyInterrupted, match="SIGTERM"):
         run_many(cfg, RUNS, out, workers=1, progress=False)
+    assert {s: signal.getsignal(s) for s in interrupts.STOP_SIGNALS} == handlers  # given back
     assert [r["seed"] for r in read_results(out / "results.csv")] == list(range(hit))
     assert not (out / "summary.json").exists()
     monkeypatch.setattr(montecarlo, "run_one_seed", real_one)
     assert run_many(cfg, RUNS, out, workers=1, progress=False)["runs"] == RUNS
     assert_same_study(reference, out)
+
+
+def test_watched_signal_handlers_run_and_are_given_back():
+    """``raised_by_signals`` wraps the stop signals' Python handlers for its block only: the
+    handler still raises, the exception is kept, and the handlers are back after the block,
+    also when it ends by an error."""
+
+    def stop(signum, frame):
+        raise montecarlo.StudyInterrupted(signum)
+
+    old = signal.signal(signal.SIGTERM, stop)
+    try:
+        handlers = {s: signal.getsignal(s) for s in interrupts.STOP_SIGNALS}
+        with pytest.raises(ValueError, match="inside the block"):
+            with interrupts.raised_by_signals() as raised:
+                assert signal.getsignal(signal.SIGTERM) is not stop  # wrapped
+                with pytest.raises(montecarlo.StudyInterrupted):
+                    signal.raise_signal(signal.SIGTERM)
+                assert len(raised) == 1 and raised[0].signum == signal.SIGTERM
+                raise ValueError("an error inside the block")
+        assert {s: signal.getsignal(s) for s in interrupts.STOP_SIGNALS} == handlers
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def test_two_threads_with_one_worker_each_give_the_same_studies(reference, tmp_path):
@@ -244,22 +272,38 @@ def test_two_threads_with_one_worker_each_give_the_same_studies(reference, tmp_p
         assert_same_study(reference, tmp_path / f"t{i}")
 
 
-def test_a_process_keeps_the_most_recent_missions():
-    """One worker runs study after study in one process: the missions it built are kept for
-    the next studies of the same scenario, at most ``KEEP_MISSIONS`` of them."""
-    built: list[str] = []
+def test_a_thread_keeps_its_most_recent_missions():
+    """One worker runs study after study in one thread: the missions it built are kept for the
+    next studies of the same scenario, at most ``KEEP_MISSIONS`` per thread, whatever the other
+    threads (a Dask worker's, one per core) keep."""
+    built: list[tuple] = []
     cache: dict = {}
 
-    def get(key: str) -> str:
-        return montecarlo._kept(cache, key, lambda: built.append(key) or key.upper())
+    def get(thread: int, name: str) -> str:
+        return montecarlo._kept(cache, (thread, name), lambda: built.append((thread, name)) or name.upper())
 
-    keys = [f"s{i}" for i in range(montecarlo.KEEP_MISSIONS)]
-    assert [get(k) for k in keys] == [k.upper() for k in keys] and built == keys
-    assert get(keys[0]) == "S0" and len(built) == len(keys)  # kept, now the most recent
-    get("new")  # one more: the least recently used (s1) goes
-    assert len(cache) == montecarlo.KEEP_MISSIONS and "s1" not in cache and "s0" in cache
-    get("s1")
-    assert built.count("s1") == 2
+    names = [f"s{i}" for i in range(montecarlo.KEEP_MISSIONS)]
+    assert [get(1, n) for n in names] == [n.upper() for n in names] and len(built) == len(names)
+    for n in names:  # another thread's own missions evict none of thread 1's
+        get(2, n)
+    assert len(cache) == 2 * montecarlo.KEEP_MISSIONS
+    assert get(1, "s0") == "S0" and len(built) == 2 * len(names)  # kept, now thread 1's most recent
+    get(1, "new")  # one more in thread 1: its least recently used (s1) goes, thread 2's stay
+    assert (1, "s1") not in cache and (1, "s0") in cache and all((2, n) in cache for n in names)
+    get(1, "s1")
+    assert built.count((1, "s1")) == 2
+
+
+def test_an_edited_vessel_file_is_another_mission(tmp_path):
+    """The missions are kept by content, as studies are told apart: after the vessel file is
+    edited, the next study of the same scenario builds its mission from the new file."""
+    vessel = tmp_path / "vessel.toml"
+    vessel.write_text(vessels._resolve(FAST.vessel).read_text())
+    sc = dataclasses.replace(FAST, vessel=str(vessel))
+    before = montecarlo._mission_key(sc)
+    vessel.write_text(vessel.read_text() + "\n# edited\n")
+    after = montecarlo._mission_key(sc)
+    assert before[:2] == after[:2] and before != after
 
 
 # ---------------------------------------------------------------------------------------
