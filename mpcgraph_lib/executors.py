@@ -73,10 +73,9 @@ def inline_results(run: tuple, todo: Iterator[int]) -> Rows:
             try:
                 row = _call(run, seed)
             except BaseException:
-                if raised:  # the interrupt, turned into another error inside the run
-                    raise raised[0] from None
-                raise
-        if raised:  # caught inside the run, which went on: its row is not its true result
+                if not raised:
+                    raise
+        if raised:  # the interrupt itself, or caught inside the run: its row is not its true result
             raise raised[0]
         yield row
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -58,19 +58,12 @@ def signals_interrupt(
     ------
     None
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
 
     def stop(signum: int, frame: Any) -> None:
         raise raises(signum)
 
-    old = {s: signal.signal(s, stop) for s in signals if signal.getsignal(s) is not signal.SIG_IGN}
-    try:
+    with _handlers_replaced(signals, lambda handler: None if handler is signal.SIG_IGN else stop):
         yield
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
 
 
 @contextmanager
@@ -95,11 +88,11 @@ def raised_by_signals(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[list[
         The exceptions the handlers raised, in order.
     """
     raised: list[BaseException] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield raised
-        return
 
     def watched(handler: Any) -> Any:
+        if not callable(handler):  # SIG_IGN, SIG_DFL or a handler not set from Python
+            return None
+
         def run(signum: int, frame: Any) -> None:
             try:
                 handler(signum, frame)
@@ -109,12 +102,23 @@ def raised_by_signals(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[list[
 
         return run
 
-    old = {s: signal.getsignal(s) for s in signals}
-    old = {s: h for s, h in old.items() if callable(h)}  # not SIG_IGN, SIG_DFL or a C handler
-    for s, handler in old.items():
-        signal.signal(s, watched(handler))
-    try:
+    with _handlers_replaced(signals, watched):
         yield raised
+
+
+@contextmanager
+def _handlers_replaced(signals: tuple[int, ...], replace: Callable[[Any], Any]) -> Iterator[None]:
+    """Within the block, each of ``signals`` gets the handler ``replace(current handler)``
+    (``None``: left as it is); the previous handlers come back at the end.  In another thread
+    than the main one (where signals never arrive and handlers cannot be set) nothing changes."""
+    old: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        for s in signals:
+            new = replace(signal.getsignal(s))
+            if new is not None:
+                old[s] = signal.signal(s, new)
+    try:
+        yield
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
