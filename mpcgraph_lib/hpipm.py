@@ -37,12 +37,12 @@ import numpy as np
 
 from .codegen import c_compiler, compile_source
 from .errors import ConfigError
-from .ocp import NodeOCP
+from .ocp import QP_MODES, NodeOCP
 
 __all__ = ["HpipmSettings", "HpipmStep", "casadi_library_dir"]
 
 #: HPIPM's modes (``enum hpipm_mode``)
-MODES = {"speed_abs": 0, "speed": 1, "balance": 2, "robust": 3}
+MODES = {name: i for i, name in enumerate(QP_MODES)}
 
 
 @dataclass(frozen=True)

@@ -190,7 +190,7 @@ class NodeMPC:
         and no terminal set.
     qp_settings : HpipmSettings or None, optional
         HPIPM's settings for the ``sqp-hpipm`` path (:class:`~mpcgraph_lib.hpipm.HpipmSettings`;
-        ``None``: its defaults).
+        ``None``: its defaults in the configuration's ``qp_mode``).
     """
 
     def __init__(
@@ -239,8 +239,10 @@ class NodeMPC:
 
     def _build_sqp_hpipm(self) -> None:
         """The SQP iterations in C with HPIPM called directly (:class:`~mpcgraph_lib.hpipm.HpipmStep`)."""
-        from .hpipm import HpipmStep
+        from .hpipm import HpipmSettings, HpipmStep
 
+        if self.qp_settings is None:
+            self.qp_settings = HpipmSettings(mode=self.config.qp_mode)
         self._hpipm = HpipmStep(
             self.ocp, f"sqp_hpipm_{self.vessel.name.replace('-', '_')}{self._kind}", self.qp_settings
         )

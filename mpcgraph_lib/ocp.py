@@ -28,7 +28,7 @@ switch, as a :class:`NodeOCP`; :class:`~mpcgraph_lib.mpc.NodeMPC` solves it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -37,11 +37,16 @@ from .errors import ConfigError
 from .terminal import TerminalIngredients
 from .vessels import CASADI, Vessel, discrete_step, error_state
 
-__all__ = ["MPCConfig", "NodeOCP", "SOLVERS", "transcribe", "transcribe_tracking"]
+__all__ = ["MPCConfig", "NodeOCP", "QP_MODES", "SOLVERS", "transcribe", "transcribe_tracking"]
 
 #: Solver configurations understood by :class:`~mpcgraph_lib.mpc.NodeMPC` (a new solver path
 #: adds its name here and its ``_solve_<name>`` method there).
 SOLVERS = ("sqp-hpipm", "rti", "ipopt", "fatrop")
+#: HPIPM's interior-point modes, fastest first (its ``enum hpipm_mode``, in that order)
+QP_MODES = ("speed_abs", "speed", "balance", "robust")
+#: Fields of :class:`MPCConfig` added after studies were first recorded, with the value they all
+#: had before: at that value the ``repr`` leaves them out, so the studies' identities hold.
+_ADDED_LATER: dict[str, Any] = {"qp_mode": "speed"}
 
 
 @dataclass(frozen=True)
@@ -95,6 +100,12 @@ class MPCConfig:
         ``"ipopt"`` (the full NLP solved to convergence, warm-started) or ``"fatrop"`` (the
         same NLP to convergence by fatrop, the structure-exploiting interior-point solver in
         the pinned CasADi, which finds the stages itself; warm-started from the shifted plan).
+    qp_mode : str
+        HPIPM's mode for ``"sqp-hpipm"``, one of :data:`QP_MODES` (chosen by measurement,
+        ``docs/decisions.md``): ``"speed"`` (the default) checks all four residuals;
+        ``"speed_abs"`` only the complementarity, which on the fully actuated vessel gives the
+        same plans (to 1.5e-2 N) for a quarter less time.  Left out of the ``repr`` at
+        ``"speed"``, the value of every study recorded before the field existed.
     """
 
     horizon: int = 20
@@ -112,6 +123,13 @@ class MPCConfig:
     rti_switch_iterations: int = 4
     sqp_tol: float | None = 1e-2
     solver: str = "sqp-hpipm"
+    qp_mode: str = "speed"
+
+    def __repr__(self) -> str:
+        kept = (
+            f for f in fields(self) if not (f.name in _ADDED_LATER and getattr(self, f.name) == _ADDED_LATER[f.name])
+        )
+        return f"{type(self).__qualname__}({', '.join(f'{f.name}={getattr(self, f.name)!r}' for f in kept)})"
 
     def validate(self, vessel: Vessel) -> None:
         """Raise :class:`ConfigError` for settings that cannot work with a vessel.
@@ -148,6 +166,8 @@ class MPCConfig:
             raise ConfigError(f"sqp_tol must be None or a non-negative number, got {self.sqp_tol!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"unknown solver {self.solver!r} (choose from {', '.join(SOLVERS)})")
+        if self.qp_mode not in QP_MODES:
+            raise ConfigError(f"unknown qp_mode {self.qp_mode!r} (choose from {', '.join(QP_MODES)})")
 
     def weights(self, vessel: Vessel) -> tuple[np.ndarray, np.ndarray]:
         """Diagonal stage weights for a vessel.

@@ -163,7 +163,8 @@ SCENARIOS: dict[str, Scenario] = {
         start=(3.0, 3.0, float(np.pi / 4)),
         goal=(37.0, 37.0),
         graph_seed=11,
-        mpc=MPCConfig(horizon=20, dt=0.1, Q=(1.0, 1.0, 1.0, 0.1, 0.1, 0.1), terminal="lqr"),
+        # SPEED_ABS: SPEED's plans on this vessel for a quarter less time (docs/decisions.md)
+        mpc=MPCConfig(horizon=20, dt=0.1, Q=(1.0, 1.0, 1.0, 0.1, 0.1, 0.1), terminal="lqr", qp_mode="speed_abs"),
         t_max=150.0,
         description="Paper Sec. V.A: fully actuated CyberShip II (4 thrusters) on the four-obstacle arena",
     ),

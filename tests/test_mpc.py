@@ -9,6 +9,7 @@ import pytest
 
 from mpcgraph_lib import scenarios, simulate
 from mpcgraph_lib.cli import main
+from mpcgraph_lib.errors import ConfigError
 from mpcgraph_lib.mpc import NodeMPC
 
 
@@ -370,3 +371,37 @@ def test_speed_abs_solves_the_same_qp_as_speed(name):
     for speed, speed_abs in zip(*plans):
         assert speed.success and speed_abs.success and not speed_abs.rescued
         assert np.max(np.abs(speed.U - speed_abs.U)) <= 0.05, np.max(np.abs(speed.U - speed_abs.U))  # N
+
+
+def test_the_qp_mode_is_the_scenarios_and_names_its_studies():
+    """``MPCConfig.qp_mode`` reaches HPIPM (the fully actuated scenarios run SPEED_ABS, the
+    differential one SPEED), an explicit ``qp_settings`` wins over it, a study in another mode
+    is another study, and at ``"speed"`` the field is left out of the ``repr``, so the identity
+    of every study recorded before it existed holds.  A bad mode is a one-line error."""
+    from mpcgraph_lib.hpipm import HpipmSettings
+    from mpcgraph_lib.montecarlo import StudyConfig
+
+    for name, mode in (
+        ("fully-actuated", "speed_abs"),
+        ("halifax-fully-actuated", "speed_abs"),
+        ("differential", "speed"),
+    ):
+        sc = scenarios.get_scenario(name)
+        assert sc.mpc.qp_mode == mode
+        assert simulate.prepare(sc).mpc.qp_settings.mode == mode
+    sc = scenarios.get_scenario("differential")
+    assert "qp_mode" not in repr(sc.mpc) and "qp_mode" not in repr(sc)
+    # the dataclass's own repr as it read before the field: every other field, in order
+    before = ", ".join(
+        f"{f.name}={getattr(sc.mpc, f.name)!r}" for f in dataclasses.fields(sc.mpc) if f.name != "qp_mode"
+    )
+    assert repr(sc.mpc) == f"MPCConfig({before})"
+    abs_sc = dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, qp_mode="speed_abs"))
+    assert "qp_mode='speed_abs'" in repr(abs_sc.mpc)
+    assert StudyConfig(abs_sc, snr=1.0).identity() != StudyConfig(sc, snr=1.0).identity()
+    mission = simulate.prepare(sc)
+    mpc = NodeMPC(mission.vessel, sc.mpc, mission.terminal, qp_settings=HpipmSettings(mode="balance"))
+    assert mpc.qp_settings.mode == "balance"
+    with pytest.raises(ConfigError, match="unknown qp_mode 'fast'") as err:
+        dataclasses.replace(sc.mpc, qp_mode="fast").validate(mission.vessel)
+    assert "\n" not in str(err.value)
