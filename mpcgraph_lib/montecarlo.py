@@ -217,9 +217,9 @@ def _without_effect(sc: Scenario) -> list[str]:
 
 def _repr_before_added_fields(sc: Scenario) -> str:
     """``repr(sc)`` as it read before the fields of :data:`_ADDED_LATER` (at their old value) existed."""
-    idle = _without_effect(sc)
-    kept = (f for f in fields(sc) if f.repr and f.name not in idle)
-    return f"{type(sc).__qualname__}({', '.join(f'{f.name}={getattr(sc, f.name)!r}' for f in kept)})"
+    from .ocp import repr_leaving_out
+
+    return repr_leaving_out(sc, _without_effect(sc))
 
 
 def _is_str_repr_then_paren(text: str) -> bool:

@@ -28,6 +28,7 @@ switch, as a :class:`NodeOCP`; :class:`~mpcgraph_lib.mpc.NodeMPC` solves it.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -37,7 +38,7 @@ from .errors import ConfigError
 from .terminal import TerminalIngredients
 from .vessels import CASADI, Vessel, discrete_step, error_state
 
-__all__ = ["MPCConfig", "NodeOCP", "QP_MODES", "SOLVERS", "transcribe", "transcribe_tracking"]
+__all__ = ["MPCConfig", "NodeOCP", "QP_MODES", "SOLVERS", "repr_leaving_out", "transcribe", "transcribe_tracking"]
 
 #: Solver configurations understood by :class:`~mpcgraph_lib.mpc.NodeMPC` (a new solver path
 #: adds its name here and its ``_solve_<name>`` method there).
@@ -47,6 +48,29 @@ QP_MODES = ("speed_abs", "speed", "balance", "robust")
 #: Fields of :class:`MPCConfig` added after studies were first recorded, with the value they all
 #: had before: at that value the ``repr`` leaves them out, so the studies' identities hold.
 _ADDED_LATER: dict[str, Any] = {"qp_mode": "speed"}
+
+
+def repr_leaving_out(obj: Any, names: Collection[str]) -> str:
+    """A dataclass's default ``repr`` without some of its fields.
+
+    The form in which a configuration that gained fields after studies were recorded still
+    reads as before at the fields' old values (:class:`MPCConfig` here, the scenario in
+    :meth:`~mpcgraph_lib.montecarlo.StudyConfig.matches_first_form`).
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        The configuration.
+    names : collection of str
+        Fields left out (besides those declared with ``repr=False``).
+
+    Returns
+    -------
+    str
+        ``Class(field=value!r, ...)``, as the dataclass would write it without those fields.
+    """
+    kept = (f for f in fields(obj) if f.repr and f.name not in names)
+    return f"{type(obj).__qualname__}({', '.join(f'{f.name}={getattr(obj, f.name)!r}' for f in kept)})"
 
 
 @dataclass(frozen=True)
@@ -126,10 +150,7 @@ class MPCConfig:
     qp_mode: str = "speed"
 
     def __repr__(self) -> str:
-        kept = (
-            f for f in fields(self) if not (f.name in _ADDED_LATER and getattr(self, f.name) == _ADDED_LATER[f.name])
-        )
-        return f"{type(self).__qualname__}({', '.join(f'{f.name}={getattr(self, f.name)!r}' for f in kept)})"
+        return repr_leaving_out(self, [name for name, before in _ADDED_LATER.items() if getattr(self, name) == before])
 
     def validate(self, vessel: Vessel) -> None:
         """Raise :class:`ConfigError` for settings that cannot work with a vessel.
